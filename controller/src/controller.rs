@@ -1,0 +1,203 @@
+//! The controller: the oscillator, the output neurons and the joint mapping, stepped once
+//! per net update.
+
+use crate::NUM_NEURONS;
+use crate::genome::{Genome, GenomeFileError};
+use crate::layout::{JointLayout, LayoutError, Side};
+use crate::math::MathBackend;
+
+/// The oscillator's initial activation, as in the paper's Fig. 4: a = (0.01, 0.0).
+/// The origin is a fixed point of `tanh(Ω a)`, so the state must start off it.
+pub const INITIAL_ACTIVATION: [f32; 2] = [0.01, 0.0];
+
+/// Why a controller cannot be built.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ControllerError {
+    /// The layout is invalid.
+    Layout(LayoutError),
+    /// The genome was made for another layout or backend.
+    Incompatible(GenomeFileError),
+    /// The backend asked for is not compiled into this build.
+    BackendUnavailable(MathBackend),
+}
+
+impl core::fmt::Display for ControllerError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            ControllerError::Layout(e) => write!(f, "invalid joint layout: {e}"),
+            ControllerError::Incompatible(e) => write!(f, "{e}"),
+            ControllerError::BackendUnavailable(b) => write!(
+                f,
+                "the {b} math backend is not compiled into this build (enable feature `{b}`)"
+            ),
+        }
+    }
+}
+
+impl core::error::Error for ControllerError {
+    fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
+        match self {
+            ControllerError::Layout(e) => Some(e),
+            ControllerError::Incompatible(e) => Some(e),
+            ControllerError::BackendUnavailable(_) => None,
+        }
+    }
+}
+
+/// The gait for a robot with `J` joints.
+///
+/// There is no clock inside: [`Controller::step`] is one net update, and the caller calls
+/// it [`Controller::net_rate_hz`] times per second (simulated or real). After
+/// construction the controller holds step 0: the initial activation and its joint
+/// targets, which are the robot's starting pose.
+///
+/// No method panics, for any valid genome and layout: all state is fixed-size and every
+/// target is clamped to its joint's limits.
+#[derive(Clone, Debug)]
+pub struct Controller<const J: usize> {
+    omega: [[f32; 2]; 2],
+    neurons: [[f32; 3]; NUM_NEURONS],
+    layout: JointLayout<J>,
+    backend: MathBackend,
+    net_rate_hz: f32,
+    tick: u64,
+    a: [f32; 2],
+    right: [f32; NUM_NEURONS],
+    left: [f32; NUM_NEURONS],
+    targets: [f32; J],
+}
+
+impl<const J: usize> Controller<J> {
+    /// A controller for `genome` on `layout`, computing with this build's native math
+    /// backend. Refuses a genome evolved for another layout or another backend.
+    pub fn new(genome: &Genome, layout: &JointLayout<J>) -> Result<Self, ControllerError> {
+        layout.validate().map_err(ControllerError::Layout)?;
+        genome
+            .check_compatible(layout, MathBackend::NATIVE)
+            .map_err(ControllerError::Incompatible)?;
+        Ok(Self::build(genome, layout, MathBackend::NATIVE))
+    }
+
+    /// Like [`Controller::new`], but computes with `backend` whatever backend the genome
+    /// was evolved with: the explicit override. The layout must still match.
+    pub fn with_backend_override(
+        genome: &Genome,
+        layout: &JointLayout<J>,
+        backend: MathBackend,
+    ) -> Result<Self, ControllerError> {
+        layout.validate().map_err(ControllerError::Layout)?;
+        if !backend.is_available() {
+            return Err(ControllerError::BackendUnavailable(backend));
+        }
+        genome
+            .check_compatible(layout, genome.backend())
+            .map_err(ControllerError::Incompatible)?;
+        Ok(Self::build(genome, layout, backend))
+    }
+
+    fn build(genome: &Genome, layout: &JointLayout<J>, backend: MathBackend) -> Self {
+        let mut neurons = [[0.0; 3]; NUM_NEURONS];
+        for (j, n) in neurons.iter_mut().enumerate() {
+            *n = genome.neuron(j).unwrap_or([0.0; 3]);
+        }
+        let mut c = Controller {
+            omega: genome.omega(),
+            neurons,
+            layout: *layout,
+            backend,
+            net_rate_hz: genome.net_rate_hz(),
+            tick: 0,
+            a: INITIAL_ACTIVATION,
+            right: [0.0; NUM_NEURONS],
+            left: [0.0; NUM_NEURONS],
+            targets: [0.0; J],
+        };
+        c.compute_outputs();
+        c
+    }
+
+    /// Back to step 0: the initial activation and the starting pose.
+    pub fn reset(&mut self) {
+        self.tick = 0;
+        self.a = INITIAL_ACTIVATION;
+        self.compute_outputs();
+    }
+
+    /// One net update: `a ← tanh(Ω a)`, then the outputs and joint targets for the new
+    /// state. Returns the new joint targets, radians, in layout order.
+    pub fn step(&mut self) -> &[f32; J] {
+        let [[w11, w12], [w21, w22]] = self.omega;
+        let [a1, a2] = self.a;
+        self.a = [
+            self.backend.tanh(w11 * a1 + w12 * a2),
+            self.backend.tanh(w21 * a1 + w22 * a2),
+        ];
+        self.tick = self.tick.wrapping_add(1);
+        self.compute_outputs();
+        &self.targets
+    }
+
+    fn compute_outputs(&mut self) {
+        let [a1, a2] = self.a;
+        for (j, [w1, w2, theta]) in self.neurons.iter().enumerate() {
+            // Right (and centre): o_j = tanh(w_j1·a1 + w_j2·a2 + θ_j).
+            self.right[j] = self.backend.tanh(w1 * a1 + w2 * a2 + theta);
+            // Left: the same neuron on the negated state −a, which is the same attractor
+            // half a period away (tanh is odd): tanh(−w_j1·a1 − w_j2·a2 + θ_j).
+            self.left[j] = self.backend.tanh(-w1 * a1 - w2 * a2 + theta);
+        }
+        for (t, joint) in self.targets.iter_mut().zip(self.layout.joints.iter()) {
+            let n = usize::from(joint.neuron) % NUM_NEURONS;
+            let o = match joint.side {
+                Side::Right | Side::Centre => self.right[n],
+                Side::Left => self.left[n],
+            };
+            *t = joint.target_rad(o);
+        }
+    }
+
+    /// The joint targets of the current step, radians, in layout order.
+    pub fn targets(&self) -> &[f32; J] {
+        &self.targets
+    }
+
+    /// The oscillator state `(a1, a2)` of the current step.
+    pub fn activation(&self) -> [f32; 2] {
+        self.a
+    }
+
+    /// The outputs `o_0..o_9` of the current step (right side and centre).
+    pub fn outputs(&self) -> &[f32; NUM_NEURONS] {
+        &self.right
+    }
+
+    /// The half-period copies of the outputs that drive the left side.
+    pub fn left_outputs(&self) -> &[f32; NUM_NEURONS] {
+        &self.left
+    }
+
+    /// Net updates since step 0.
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// Net updates per second the genome was evolved at. The caller steps at this rate.
+    pub fn net_rate_hz(&self) -> f32 {
+        self.net_rate_hz
+    }
+
+    /// Seconds between net updates: `1 / net_rate_hz`.
+    pub fn update_period_s(&self) -> f32 {
+        1.0 / self.net_rate_hz
+    }
+
+    /// The layout this controller drives.
+    pub fn layout(&self) -> &JointLayout<J> {
+        &self.layout
+    }
+
+    /// The backend this controller computes with.
+    pub fn backend(&self) -> MathBackend {
+        self.backend
+    }
+}
