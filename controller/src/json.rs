@@ -175,7 +175,8 @@ mod tests {
     fn bad_json_names_the_problem() {
         let g = Genome::standing();
         let text = g.to_json();
-        let e = Genome::from_json(&text.replace("\"libm\"", "\"fastmath\"")).unwrap_err();
+        let backend = format!("\"{}\"", g.backend());
+        let e = Genome::from_json(&text.replace(&backend, "\"fastmath\"")).unwrap_err();
         assert!(e.to_string().contains("fastmath"), "{e}");
         let e = Genome::from_json(&text.replace("\"version\": 1", "\"version\": 7")).unwrap_err();
         assert!(matches!(e, JsonError::UnsupportedVersion(7)));

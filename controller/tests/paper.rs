@@ -170,7 +170,10 @@ fn golden_vectors_match() {
 /// One line per step 1..=200: `a1 a2 o0..o9 j1..j19` as hex f32 bits. The same format is
 /// printed by the QEMU firmware.
 fn controller_golden_trace(g: &Genome) -> String {
-    let mut c = BioloidController::new(g, &BIOLOID_19).unwrap();
+    // The golden genome is a libm genome; libm is in every build, also with `micromath`.
+    assert_eq!(g.backend(), MathBackend::Libm);
+    let mut c =
+        BioloidController::with_backend_override(g, &BIOLOID_19, MathBackend::Libm).unwrap();
     let mut s = String::new();
     for _ in 0..200 {
         c.step();
@@ -280,4 +283,12 @@ proptest! {
         }
         prop_assert_eq!(back.net_rate_hz().to_bits(), g.net_rate_hz().to_bits());
     }
+}
+
+#[test]
+fn controller_state_is_fixed_and_small() {
+    // Fixed-size, on the stack of an MCU: report it and keep it from growing unnoticed.
+    let bytes = std::mem::size_of::<BioloidController>();
+    println!("size_of::<BioloidController>() = {bytes} bytes");
+    assert!(bytes <= 1536, "{bytes}");
 }

@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# Every check, as CI runs it. Works on a fresh machine of this project's kind: it installs
+# the Rust targets and the Debian packages it needs, then runs fmt, clippy, the tests
+# (including the QEMU firmware test), the docs and the no_std cross builds.
+#
+#   ./check.sh          everything
+#   ./check.sh --quick  skip the no_std cross builds and docs (a faster local loop)
+set -euo pipefail
+cd "$(dirname "$0")"
+quick=0
+[ "${1:-}" = "--quick" ] && quick=1
+
+step() { printf '\n==> %s\n' "$*"; }
+
+step "set-up: Rust targets and Debian packages"
+# rust-toolchain.toml names the targets; add them explicitly too, since some rustup
+# versions only install a toolchain file's targets when the toolchain itself is missing.
+rustup target add thumbv6m-none-eabi thumbv7m-none-eabi thumbv7em-none-eabihf >/dev/null
+rustup component add rustfmt clippy >/dev/null
+if ! command -v qemu-system-arm >/dev/null 2>&1; then
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq
+    apt-get install -y -qq --no-install-recommends qemu-system-arm >/dev/null
+fi
+qemu-system-arm --version | head -n 1
+
+# Firmware crates are their own workspaces (Cortex-M only).
+firmware=(firmware/qemu-trace)
+
+step "cargo fmt --check"
+cargo fmt --all --check
+for fw in "${firmware[@]}"; do
+    cargo fmt --manifest-path "$fw/Cargo.toml" --check
+done
+
+step "cargo clippy -D warnings"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+cargo clippy -p controller --all-targets --features micromath --locked -- -D warnings
+for fw in "${firmware[@]}"; do
+    (cd "$fw" && cargo clippy --release --locked -- -D warnings)
+done
+
+step "cargo test --workspace (includes the QEMU firmware test)"
+cargo test --workspace --locked
+cargo test -p controller --features micromath --locked
+
+if [ "$quick" = 0 ]; then
+    step "no_std builds, per package, no default features"
+    for target in thumbv6m-none-eabi thumbv7em-none-eabihf; do
+        cargo build -p controller --no-default-features --target "$target" --locked
+        cargo build -p controller --no-default-features --features micromath --target "$target" --locked
+    done
+
+    step "cargo doc -D warnings"
+    RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
+fi
+
+step "all checks passed"
