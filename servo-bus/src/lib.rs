@@ -12,6 +12,11 @@ pub mod status;
 pub mod time;
 pub mod virtual_bus;
 
+#[cfg(feature = "std")]
+pub mod emulator;
+#[cfg(feature = "std")]
+pub mod serial;
+
 pub use bus::{Bus, Config, Error, Refusal, ServoState, SetBaudRate, StatusReturnLevel};
 pub use decoder::{DecodeError, Decoder};
 pub use instruction::{Instruction, InstructionRepr};
