@@ -38,7 +38,8 @@ pub struct Emulator<P> {
 impl Emulator<LinearPlant<CAPACITY>> {
     /// Servos with these IDs on the built-in [`LinearPlant`].
     pub fn with_ids(ids: &[u8]) -> io::Result<Self> {
-        let bus = VirtualBus::new(ids, LinearPlant::default()).map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
+        let bus = VirtualBus::new(ids, LinearPlant::default())
+            .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
         Emulator::open(bus)
     }
 }
@@ -55,7 +56,12 @@ impl<P: ServoPlant> Emulator<P> {
         // end with its last close, so the next client can open it too.
         drop(slave);
         master.set_timeout(TICK).map_err(io::Error::from)?;
-        Ok(Emulator { master, path, bus, origin: std::time::Instant::now() })
+        Ok(Emulator {
+            master,
+            path,
+            bus,
+            origin: std::time::Instant::now(),
+        })
     }
 
     /// The path clients open (`/dev/pts/N`).
@@ -68,17 +74,34 @@ impl<P: ServoPlant> Emulator<P> {
         &mut self.bus
     }
 
+    /// Sets every servo's Baud Rate (4) register to the value nearest `bps`.
+    pub fn set_servo_baud(&mut self, bps: u32) {
+        let value = crate::registers::baud_register_for(bps);
+        let ids: Vec<u8> = self.bus.tables().iter().map(|t| t.id()).collect();
+        for id in ids {
+            if let Some(t) = self.bus.servo_mut(id) {
+                t.set(&crate::registers::BAUD_RATE, u16::from(value));
+            }
+        }
+    }
+
     /// Serves requests until `stop` is set. Returns only on `stop` or a
     /// failure to write a reply.
     pub fn serve(&mut self, stop: &AtomicBool) -> io::Result<()> {
         let mut buf = [0u8; 512];
         let mut out = [0u8; 512];
         while !stop.load(Ordering::Relaxed) {
-            let now = Instant::from_micros(u64::try_from(self.origin.elapsed().as_micros()).unwrap_or(u64::MAX));
+            let now = Instant::from_micros(
+                u64::try_from(self.origin.elapsed().as_micros()).unwrap_or(u64::MAX),
+            );
             self.bus.advance_to(now);
             match self.master.read(&mut buf) {
                 Ok(0) => {}
                 Ok(n) => {
+                    // On Linux the master reports the slave's termios, so the
+                    // client's chosen rate is known and servos set to another
+                    // rate stay deaf, as they would on a real bus.
+                    self.bus.set_line_baud(self.master.baud_rate().ok());
                     self.bus.receive(&buf[..n]);
                     loop {
                         let m = self.bus.transmit(&mut out);
@@ -88,7 +111,13 @@ impl<P: ServoPlant> Emulator<P> {
                         self.master.write_all(&out[..m])?;
                     }
                 }
-                Err(e) if matches!(e.kind(), io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted) => {}
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::TimedOut
+                            | io::ErrorKind::WouldBlock
+                            | io::ErrorKind::Interrupted
+                    ) => {}
                 // No client has the slave open (EIO on Linux): wait for one.
                 Err(_) => thread::sleep(Duration::from_millis(5)),
             }
@@ -107,7 +136,11 @@ impl<P: ServoPlant> Emulator<P> {
         let thread = thread::spawn(move || {
             let _ = self.serve(&flag);
         });
-        EmulatorHandle { path, stop, thread: Some(thread) }
+        EmulatorHandle {
+            path,
+            stop,
+            thread: Some(thread),
+        }
     }
 }
 

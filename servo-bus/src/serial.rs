@@ -55,9 +55,15 @@ pub enum OpenError {
 impl fmt::Display for OpenError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            OpenError::NotFound(p) => write!(f, "no such port {p}: is the adapter plugged in? (try `ls /dev/ttyUSB* /dev/ttyACM*`)"),
+            OpenError::NotFound(p) => write!(
+                f,
+                "no such port {p}: is the adapter plugged in? (try `ls /dev/ttyUSB* /dev/ttyACM*`)"
+            ),
             OpenError::PermissionDenied(p) => {
-                write!(f, "permission denied opening {p}: add yourself to the `dialout` group (then log in again) or fix the udev rule")
+                write!(
+                    f,
+                    "permission denied opening {p}: add yourself to the `dialout` group (then log in again) or fix the udev rule"
+                )
             }
             OpenError::Busy(p) => write!(f, "port {p} is in use by another program"),
             OpenError::Other { path, message } => write!(f, "cannot open {path}: {message}"),
@@ -81,19 +87,30 @@ impl SerialTransport {
             .timeout(DEFAULT_POLL)
             .open()
             .map_err(|e| match e.kind() {
-                serialport::ErrorKind::Io(io::ErrorKind::NotFound) => OpenError::NotFound(path.to_owned()),
+                serialport::ErrorKind::Io(io::ErrorKind::NotFound) => {
+                    OpenError::NotFound(path.to_owned())
+                }
                 serialport::ErrorKind::Io(io::ErrorKind::PermissionDenied) => {
                     OpenError::PermissionDenied(path.to_owned())
                 }
                 serialport::ErrorKind::NoDevice => OpenError::Busy(path.to_owned()),
-                _ => OpenError::Other { path: path.to_owned(), message: e.description },
+                _ => OpenError::Other {
+                    path: path.to_owned(),
+                    message: e.description,
+                },
             })?;
         Ok(SerialTransport::from_port(port))
     }
 
     /// Wraps a port opened elsewhere.
     pub fn from_port(port: Box<dyn SerialPort>) -> SerialTransport {
-        SerialTransport { port, buf: [0; 256], start: 0, end: 0, poll: DEFAULT_POLL }
+        SerialTransport {
+            port,
+            buf: [0; 256],
+            start: 0,
+            end: 0,
+            poll: DEFAULT_POLL,
+        }
     }
 
     /// Changes how long `read_ready` waits for a byte.
@@ -119,7 +136,14 @@ impl SerialTransport {
                 self.end = n;
                 Ok(true)
             }
-            Err(e) if matches!(e.kind(), io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted) => {
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    io::ErrorKind::TimedOut
+                        | io::ErrorKind::WouldBlock
+                        | io::ErrorKind::Interrupted
+                ) =>
+            {
                 Ok(false)
             }
             Err(e) => Err(e),
@@ -184,7 +208,9 @@ impl Default for StdClock {
 impl StdClock {
     /// A clock whose origin is now.
     pub fn new() -> StdClock {
-        StdClock { origin: std::time::Instant::now() }
+        StdClock {
+            origin: std::time::Instant::now(),
+        }
     }
 }
 

@@ -301,6 +301,7 @@ pub struct VirtualBus<P, const N: usize> {
     rng: u64,
     echo: bool,
     requests: u64,
+    line_baud: Option<u32>,
 }
 
 impl<const N: usize> VirtualBus<LinearPlant<N>, N> {
@@ -340,6 +341,7 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
             rng: 0,
             echo: false,
             requests: 0,
+            line_baud: None,
         })
     }
 
@@ -365,6 +367,14 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
             }
             None => false,
         }
+    }
+
+    /// Tells the bus the host's line rate. A servo only hears packets when its
+    /// Baud Rate (4) register gives a rate within 3 % of it (UARTs tolerate
+    /// a few percent; the AX-12A's 115 200 setting is really 117 647, +2.1 %).
+    /// `None`, the default, lets every servo hear everything.
+    pub fn set_line_baud(&mut self, bps: Option<u32>) {
+        self.line_baud = bps;
     }
 
     /// The current time.
@@ -460,7 +470,19 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
     }
 
     fn awake_index_of(&self, id: u8) -> Option<usize> {
-        self.index_of(id).filter(|&i| !self.extra[i].silent)
+        self.index_of(id).filter(|&i| self.hears(i))
+    }
+
+    /// Whether servo `i` is powered and listening at the line's rate.
+    fn hears(&self, i: usize) -> bool {
+        if self.extra[i].silent {
+            return false;
+        }
+        let Some(line) = self.line_baud else {
+            return true;
+        };
+        let own = registers::baud_from_register(self.tables[i].get(&registers::BAUD_RATE) as u8);
+        u64::from(own.abs_diff(line)) * 100 <= u64::from(line) * 3
     }
 
     fn handle_bad_checksum(&mut self, id: u8) {
@@ -491,7 +513,7 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
         self.requests += 1;
         if repr.id.is_broadcast() {
             for i in 0..self.tables.len() {
-                if !self.extra[i].silent {
+                if self.hears(i) {
                     self.execute(i, repr.instruction);
                 }
             }
@@ -1144,6 +1166,25 @@ mod tests {
             "some replies corrupted"
         );
         assert!(a.iter().any(|r| r[..] == good), "some replies intact");
+    }
+
+    #[test]
+    fn servos_hear_only_their_baud_rate() {
+        let mut vb = bus(&[1, 2]);
+        request(
+            &mut vb,
+            2,
+            Instruction::Write {
+                address: 4,
+                data: &[34],
+            },
+        );
+        vb.set_line_baud(Some(1_000_000));
+        assert_eq!(request(&mut vb, 1, Instruction::Ping).len(), 6);
+        assert_eq!(request(&mut vb, 2, Instruction::Ping), []);
+        vb.set_line_baud(Some(57_600));
+        assert_eq!(request(&mut vb, 1, Instruction::Ping), []);
+        assert_eq!(request(&mut vb, 2, Instruction::Ping).len(), 6);
     }
 
     #[test]
