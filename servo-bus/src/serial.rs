@@ -15,14 +15,19 @@ pub const DEFAULT_POLL: Duration = Duration::from_millis(1);
 
 /// A serial port (USB2Dynamixel, U2D2, a pty) as an `embedded_io` link.
 ///
-/// `read_ready` waits up to the poll interval for a byte and keeps it, so the
-/// bus neither spins nor blocks past its deadline.
+/// `read_ready` answers at once the first time it is asked. Asked again with
+/// no I/O in between (the bus is waiting for a reply), it waits up to the poll
+/// interval for a byte and keeps it. So the stale-input check before a request
+/// costs nothing, and a wait for a reply neither spins nor overruns its deadline
+/// by more than one poll interval.
 pub struct SerialTransport {
     port: Box<dyn SerialPort>,
     buf: [u8; 256],
     start: usize,
     end: usize,
     poll: Duration,
+    /// The last `read_ready` said no, and nothing happened since.
+    was_idle: bool,
 }
 
 impl fmt::Debug for SerialTransport {
@@ -110,6 +115,7 @@ impl SerialTransport {
             start: 0,
             end: 0,
             poll: DEFAULT_POLL,
+            was_idle: false,
         }
     }
 
@@ -157,7 +163,16 @@ impl embedded_io::ErrorType for SerialTransport {
 
 impl embedded_io::ReadReady for SerialTransport {
     fn read_ready(&mut self) -> Result<bool, io::Error> {
-        self.fill(self.poll)
+        if self.start == self.end
+            && !self.was_idle
+            && self.port.bytes_to_read().map_err(io::Error::from)? == 0
+        {
+            self.was_idle = true;
+            return Ok(false);
+        }
+        let ready = self.fill(self.poll)?;
+        self.was_idle = !ready;
+        Ok(ready)
     }
 }
 
@@ -177,6 +192,7 @@ impl embedded_io::Read for SerialTransport {
 
 impl embedded_io::Write for SerialTransport {
     fn write(&mut self, buf: &[u8]) -> Result<usize, io::Error> {
+        self.was_idle = false;
         io::Write::write(&mut self.port, buf)
     }
 

@@ -51,7 +51,7 @@ impl Drop for Emulate {
 /// Runs the CLI to completion, killing it if it runs past `LIMIT`.
 fn cli(port: &str, args: &[&str]) -> Output {
     let mut child = Command::new(BIN)
-        .args(["--port", port, "--timeout-ms", "30"])
+        .args(["--port", port, "--timeout-ms", "150"])
         .args(args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

@@ -18,8 +18,10 @@ fn ids_1_to_19() -> Vec<u8> {
 }
 
 fn config() -> Config {
+    // Generous: on a loaded machine a thread can stall for tens of ms, and a
+    // late reply is not what these tests are about.
     Config {
-        margin: Duration::from_millis(30),
+        margin: Duration::from_millis(150),
         ..Config::default()
     }
 }
