@@ -57,7 +57,7 @@ impl Sub<Instant> for Instant {
 
 /// A monotonic clock the bus reads to bound its waits.
 ///
-/// On a PC this is [`std::time::Instant`] (see `StdClock` with the `std`
+/// On a PC this is `std::time::Instant` (see `StdClock` with the `std`
 /// feature); on a microcontroller, a hardware timer. Any `FnMut() -> Instant`
 /// is a clock.
 pub trait Clock {
