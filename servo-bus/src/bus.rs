@@ -443,6 +443,7 @@ where
 
     /// READ one register's value.
     pub fn read_register(&mut self, id: Id, register: &Register) -> Result<u16, Error<T::Error>> {
+        register.check_shape()?;
         let mut buf = [0u8; 2];
         let buf = &mut buf[..usize::from(register.size)];
         self.read(id, register.address, buf)?;

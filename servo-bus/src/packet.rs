@@ -147,6 +147,11 @@ impl core::error::Error for FrameError {}
 /// A zero-copy view of one frame in a byte buffer.
 ///
 /// After [`Packet::new_checked`] succeeds no accessor panics.
+///
+/// # Panics
+///
+/// On a view made with [`Packet::new_unchecked`], accessors and setters panic
+/// when the buffer is shorter than the frame its LENGTH byte announces.
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
 pub struct Packet<T: AsRef<[u8]>> {
     buffer: T,

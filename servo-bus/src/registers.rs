@@ -275,8 +275,22 @@ impl Register {
         self.check_range(value)
     }
 
-    /// Checks only the range.
+    /// Checks that the register is one or two bytes inside the table: always
+    /// so for the ones in [`TABLE`], not for every hand-made `Register`.
+    pub fn check_shape(&self) -> Result<(), RegisterError> {
+        if !matches!(self.size, 1 | 2)
+            || usize::from(self.address) + usize::from(self.size) > TABLE_LEN
+        {
+            return Err(RegisterError::Misaligned {
+                address: self.address,
+            });
+        }
+        Ok(())
+    }
+
+    /// Checks the shape and the range.
     pub fn check_range(&self, value: u16) -> Result<(), RegisterError> {
+        self.check_shape()?;
         if value < self.min || value > self.max {
             return Err(RegisterError::OutOfRange {
                 register: self.name,
@@ -288,10 +302,11 @@ impl Register {
         Ok(())
     }
 
-    /// Little-endian bytes of `value`, `size` of them.
+    /// Little-endian bytes of `value`; returns how many of them the register
+    /// takes (at most 2).
     pub fn encode(&self, value: u16, out: &mut [u8; 2]) -> usize {
         *out = value.to_le_bytes();
-        usize::from(self.size)
+        usize::from(self.size).min(2)
     }
 
     /// The value of this register in a buffer that starts at `start`, or
@@ -585,6 +600,22 @@ mod tests {
             Err(RegisterError::OutOfRange { .. })
         ));
         assert!(check_write_bytes(250, &[0, 0, 0, 0, 0, 0, 0, 0]).is_err());
+        let odd = Register {
+            size: 3,
+            ..GOAL_POSITION
+        };
+        assert_eq!(
+            odd.check_write(1),
+            Err(RegisterError::Misaligned { address: 30 })
+        );
+        let past = Register {
+            address: 49,
+            ..GOAL_POSITION
+        };
+        assert_eq!(
+            past.check_shape(),
+            Err(RegisterError::Misaligned { address: 49 })
+        );
     }
 
     #[test]

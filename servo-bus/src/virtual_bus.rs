@@ -72,13 +72,14 @@ impl ControlTable {
     }
 
     /// Sets a register without the host's checks: for the plant and set-up.
+    /// A register that does not fit the table (a hand-made `Register` with a
+    /// bad address or size) is ignored.
     pub fn set(&mut self, register: &Register, value: u16) {
         let at = usize::from(register.address);
         let b = value.to_le_bytes();
-        if register.size == 1 {
-            self.bytes[at] = b[0];
-        } else {
-            self.bytes[at..at + 2].copy_from_slice(&b);
+        let size = usize::from(register.size);
+        if let Some(dst) = self.bytes.get_mut(at..at + size).filter(|_| size <= 2) {
+            dst.copy_from_slice(&b[..size]);
         }
     }
 
