@@ -33,7 +33,8 @@ fuzz_target!(|data: &[u8]| {
                 }
                 Some(Ok(packet)) => {
                     let bytes = packet.as_bytes();
-                    let checked = Packet::new_checked(bytes).expect("decoder hands out valid frames");
+                    let checked =
+                        Packet::new_checked(bytes).expect("decoder hands out valid frames");
                     let _ = StatusRepr::parse(&checked);
                     let _ = InstructionRepr::parse(&checked);
                 }
