@@ -90,12 +90,13 @@ impl core::fmt::Display for MathBackend {
 /// for |x| > 9, tanh rounds to ±1 in f32 anyway.
 #[cfg(feature = "micromath")]
 fn micromath_tanh(x: f32) -> f32 {
+    // Called through the trait: with `std`, `f32::exp` (the inherent method) would win.
     use micromath::F32Ext;
     let ax = if x < 0.0 { -x } else { x };
     if ax > 9.0 {
         return if x < 0.0 { -1.0 } else { 1.0 };
     }
-    let t = 1.0 - 2.0 / ((2.0 * ax).exp() + 1.0);
+    let t = 1.0 - 2.0 / (F32Ext::exp(2.0 * ax) + 1.0);
     if x < 0.0 { -t } else { t }
 }
 
