@@ -45,7 +45,9 @@ impl Emulator<LinearPlant<CAPACITY>> {
 }
 
 impl<P: ServoPlant> Emulator<P> {
-    /// Opens a new pseudo-terminal for `bus`.
+    /// Opens a new pseudo-terminal for `bus`, with reply timing on: each reply
+    /// waits for its servo's Return Delay Time and its wire time (see
+    /// [`VirtualBus::set_reply_timing`]; turn it off through [`bus_mut`](Self::bus_mut)).
     pub fn open(bus: EmulatedBus<P>) -> io::Result<Self> {
         let (mut master, slave) = TTYPort::pair().map_err(io::Error::from)?;
         let path = slave
@@ -56,6 +58,8 @@ impl<P: ServoPlant> Emulator<P> {
         // end with its last close, so the next client can open it too.
         drop(slave);
         master.set_timeout(TICK).map_err(io::Error::from)?;
+        let mut bus = bus;
+        bus.set_reply_timing(true);
         Ok(Emulator {
             master,
             path,
@@ -89,12 +93,16 @@ impl<P: ServoPlant> Emulator<P> {
     /// failure to write a reply.
     pub fn serve(&mut self, stop: &AtomicBool) -> io::Result<()> {
         let mut buf = [0u8; 512];
-        let mut out = [0u8; 512];
         while !stop.load(Ordering::Relaxed) {
-            let now = Instant::from_micros(
-                u64::try_from(self.origin.elapsed().as_micros()).unwrap_or(u64::MAX),
-            );
-            self.bus.advance_to(now);
+            self.step_clock();
+            self.flush_replies()?;
+            if let Some(at) = self.bus.next_release() {
+                // A reply is held for its return delay: wait for it rather
+                // than for the host, as a half-duplex servo would.
+                let wait = at - self.now();
+                thread::sleep(wait.min(TICK));
+                continue;
+            }
             match self.master.read(&mut buf) {
                 Ok(0) => {}
                 Ok(n) => {
@@ -102,14 +110,8 @@ impl<P: ServoPlant> Emulator<P> {
                     // client's chosen rate is known and servos set to another
                     // rate stay deaf, as they would on a real bus.
                     self.bus.set_line_baud(self.master.baud_rate().ok());
+                    self.step_clock();
                     self.bus.receive(&buf[..n]);
-                    loop {
-                        let m = self.bus.transmit(&mut out);
-                        if m == 0 {
-                            break;
-                        }
-                        self.master.write_all(&out[..m])?;
-                    }
                 }
                 Err(e)
                     if matches!(
@@ -123,6 +125,26 @@ impl<P: ServoPlant> Emulator<P> {
             }
         }
         Ok(())
+    }
+
+    fn now(&self) -> Instant {
+        Instant::from_micros(u64::try_from(self.origin.elapsed().as_micros()).unwrap_or(u64::MAX))
+    }
+
+    fn step_clock(&mut self) {
+        let now = self.now();
+        self.bus.advance_to(now);
+    }
+
+    fn flush_replies(&mut self) -> io::Result<()> {
+        let mut out = [0u8; 512];
+        loop {
+            let m = self.bus.transmit(&mut out);
+            if m == 0 {
+                return Ok(());
+            }
+            self.master.write_all(&out[..m])?;
+        }
     }
 
     /// Serves on a background thread until the returned handle is stopped or dropped.

@@ -297,6 +297,11 @@ pub struct VirtualBus<P, const N: usize> {
     plant: P,
     decoder: Decoder,
     out: heapless::Deque<u8, REPLY_CAPACITY>,
+    /// Bytes at the front of `out` that may be read now.
+    released: usize,
+    /// The rest of `out`, in order: when each piece may be read, and its size.
+    held: heapless::Deque<(Instant, usize), 64>,
+    timed: bool,
     now: Instant,
     faults: Faults,
     rng: u64,
@@ -337,6 +342,9 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
             plant,
             decoder: Decoder::new(),
             out: heapless::Deque::new(),
+            released: 0,
+            held: heapless::Deque::new(),
+            timed: false,
             now: Instant::ZERO,
             faults: Faults::default(),
             rng: 0,
@@ -378,6 +386,20 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
         self.line_baud = bps;
     }
 
+    /// With timing on, a reply can be read only once the servo's Return Delay
+    /// Time (register 5, 2 µs a unit) and, if the line rate is known, the
+    /// reply's own wire time have passed on the [`advance_to`](Self::advance_to)
+    /// clock. Off by default: replies are ready at once.
+    pub fn set_reply_timing(&mut self, on: bool) {
+        self.timed = on;
+        self.release();
+    }
+
+    /// When the next held reply becomes readable, if one is waiting.
+    pub fn next_release(&self) -> Option<Instant> {
+        self.held.front().map(|&(at, _)| at)
+    }
+
     /// The current time.
     pub fn now(&self) -> Instant {
         self.now
@@ -389,6 +411,33 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
             let dt = now - self.now;
             self.now = now;
             self.plant.advance(&mut self.tables, dt);
+        }
+        self.release();
+    }
+
+    /// Queues bytes to be readable from `ready_at`.
+    fn push_out(&mut self, bytes: &[u8], ready_at: Instant) {
+        let mut n = 0;
+        for &b in bytes {
+            // A full queue loses bytes, as an overrun UART would.
+            if self.out.push_back(b).is_ok() {
+                n += 1;
+            }
+        }
+        if n > 0 && self.held.push_back((ready_at, n)).is_err() {
+            // Too many pieces in flight: release this one at once rather than lose it.
+            self.released += n;
+        }
+        self.release();
+    }
+
+    fn release(&mut self) {
+        while let Some(&(at, n)) = self.held.front() {
+            if self.timed && at > self.now {
+                break;
+            }
+            self.released += n;
+            self.held.pop_front();
         }
     }
 
@@ -417,7 +466,7 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
         self.requests
     }
 
-    /// Bytes of replies waiting to be read.
+    /// Bytes of replies queued, readable now or later.
     pub fn pending_reply_bytes(&self) -> usize {
         self.out.len()
     }
@@ -425,10 +474,7 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
     /// Takes instruction bytes off the line, in any chunking, and queues the replies.
     pub fn receive(&mut self, mut bytes: &[u8]) {
         if self.echo {
-            for &b in bytes {
-                // A full queue loses bytes, as an overrun UART would.
-                let _ = self.out.push_back(b);
-            }
+            self.push_out(bytes, self.now);
         }
         loop {
             let (used, event) = self.decoder.feed(bytes);
@@ -454,7 +500,8 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
     /// Takes the next reply bytes; returns how many were copied.
     pub fn transmit(&mut self, buf: &mut [u8]) -> usize {
         let mut n = 0;
-        while n < buf.len() {
+        while n < buf.len() && self.released > 0 {
+            self.released -= 1;
             match self.out.pop_front() {
                 Some(b) => {
                     buf[n] = b;
@@ -536,7 +583,7 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
             _ => level >= 2,
         };
         if answers {
-            self.reply_as(id_before, error, reply.as_slice());
+            self.reply_as(i, id_before, error, reply.as_slice());
         }
     }
 
@@ -611,10 +658,10 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
 
     fn reply(&mut self, i: usize, error: StatusError, params: &[u8]) {
         let id = self.tables[i].id();
-        self.reply_as(id, error, params);
+        self.reply_as(i, id, error, params);
     }
 
-    fn reply_as(&mut self, id: u8, error: StatusError, params: &[u8]) {
+    fn reply_as(&mut self, i: usize, id: u8, error: StatusError, params: &[u8]) {
         let Ok(id) = Id::new(id) else { return };
         let mut buf = [0u8; MAX_PACKET_LEN];
         let Some(mut n) = (StatusRepr { id, error, params }).emit(&mut buf) else {
@@ -633,9 +680,16 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
             let bit = self.below(8);
             buf[at] ^= 1 << bit;
         }
-        for &b in &buf[..n] {
-            let _ = self.out.push_back(b);
-        }
+        let delay =
+            Duration::from_micros(2 * u64::from(self.tables[i].get(&registers::RETURN_DELAY_TIME)));
+        let wire = match self.line_baud {
+            Some(bps) if bps > 0 => {
+                Duration::from_micros((n as u64 * 10 * 1_000_000).div_ceil(u64::from(bps)))
+            }
+            _ => Duration::ZERO,
+        };
+        let ready_at = self.now + delay + wire;
+        self.push_out(&buf[..n], ready_at);
     }
 
     /// xorshift64* step: small, seedable and deterministic.
@@ -687,7 +741,7 @@ impl<P: ServoPlant, const N: usize> embedded_io::Read for VirtualBus<P, N> {
 
 impl<P: ServoPlant, const N: usize> embedded_io::ReadReady for VirtualBus<P, N> {
     fn read_ready(&mut self) -> Result<bool, Infallible> {
-        Ok(!self.out.is_empty())
+        Ok(self.released > 0)
     }
 }
 
@@ -1186,6 +1240,36 @@ mod tests {
         vb.set_line_baud(Some(57_600));
         assert_eq!(request(&mut vb, 1, Instruction::Ping), []);
         assert_eq!(request(&mut vb, 2, Instruction::Ping).len(), 6);
+    }
+
+    #[test]
+    fn reply_timing_honours_return_delay() {
+        let mut vb = bus(&[1]);
+        vb.set_reply_timing(true);
+        vb.set_line_baud(Some(1_000_000));
+        let ping = [0xFF, 0xFF, 0x01, 0x02, 0x01, 0xFB];
+        vb.receive(&ping);
+        let mut out = [0u8; 16];
+        assert_eq!(vb.transmit(&mut out), 0);
+        // Factory Return Delay Time 250 × 2 µs, then 6 bytes at 10 µs each.
+        assert_eq!(vb.next_release(), Some(Instant::from_micros(560)));
+        vb.advance_to(Instant::from_micros(559));
+        assert_eq!(vb.transmit(&mut out), 0);
+        vb.advance_to(Instant::from_micros(560));
+        assert_eq!(vb.transmit(&mut out), 6);
+        // Return delay 0: only the wire time.
+        request(
+            &mut vb,
+            1,
+            Instruction::Write {
+                address: 5,
+                data: &[0],
+            },
+        );
+        vb.advance_to(Instant::from_millis(10));
+        vb.transmit(&mut out);
+        vb.receive(&ping);
+        assert_eq!(vb.next_release(), Some(Instant::from_micros(10_060)));
     }
 
     #[test]
