@@ -388,6 +388,11 @@ impl PositionTicks {
     }
 }
 
+/// `f32::abs` without relying on it being in `core` (it moved there after our MSRV).
+pub(crate) fn abs(x: f32) -> f32 {
+    if x < 0.0 { -x } else { x }
+}
+
 fn round_non_negative(x: f32) -> u32 {
     (x + 0.5) as u32
 }
@@ -510,7 +515,7 @@ impl TemperatureRaw {
 /// speed control" on the servo, so a requested 0 becomes 1, the slowest.
 pub fn moving_speed_from_radians_per_second(rad_s: f32) -> u16 {
     let rpm =
-        if rad_s.is_nan() { 0.0 } else { rad_s.abs() } * (60.0 / (2.0 * core::f32::consts::PI));
+        if rad_s.is_nan() { 0.0 } else { abs(rad_s) } * (60.0 / (2.0 * core::f32::consts::PI));
     round_non_negative(rpm / SpeedRaw::RPM_PER_UNIT).clamp(1, 1023) as u16
 }
 

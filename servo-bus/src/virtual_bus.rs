@@ -210,7 +210,7 @@ impl<const N: usize> ServoPlant for LinearPlant<N> {
             // A host cannot write Present Position, so a mismatch means a
             // RESET or a plant swap; follow the table then.
             let mut pos = match *slot {
-                Some(p) if (p - present).abs() < 1.0 => p,
+                Some(p) if registers::abs(p - present) < 1.0 => p,
                 _ => present,
             };
             let goal = f32::from(table.get(&registers::GOAL_POSITION));
@@ -222,10 +222,10 @@ impl<const N: usize> ServoPlant for LinearPlant<N> {
             if table.torque_enabled() && !table.wheel_mode() {
                 let step = f32::from(units) * Self::TICKS_PER_SECOND_PER_UNIT * dt.as_secs_f32();
                 let delta = goal - pos;
-                if delta.abs() <= step {
+                if registers::abs(delta) <= step {
                     pos = goal;
                 } else {
-                    pos += step.copysign(delta);
+                    pos += if delta < 0.0 { -step } else { step };
                     speed_raw = if delta < 0.0 { units | 0x400 } else { units };
                 }
             }

@@ -180,6 +180,10 @@ enum Command {
         /// Echo every byte written, like a single-wire adapter.
         #[arg(long = "echo-bytes")]
         echo_bytes: bool,
+        /// Answer at once instead of after each servo's return delay and the
+        /// reply's wire time.
+        #[arg(long)]
+        instant: bool,
     },
 }
 
@@ -437,6 +441,7 @@ fn run(cli: &Cli) -> Result<(), Failure> {
             seed,
             silent,
             echo_bytes,
+            instant,
         } => {
             let faults = Faults {
                 seed: *seed,
@@ -451,6 +456,7 @@ fn run(cli: &Cli) -> Result<(), Failure> {
                 faults,
                 &id_list(silent)?,
                 *echo_bytes,
+                *instant,
             )
         }
     }
@@ -638,6 +644,7 @@ fn emulate(
     faults: Faults,
     silent: &[u8],
     echo: bool,
+    instant: bool,
 ) -> Result<(), Failure> {
     for p in [faults.drop_reply, faults.drop_byte, faults.corrupt_byte] {
         if !(0.0..=1.0).contains(&p) {
@@ -651,6 +658,7 @@ fn emulate(
     emu.set_servo_baud(cli.link.baud);
     emu.bus_mut().set_faults(faults);
     emu.bus_mut().set_echo(echo);
+    emu.bus_mut().set_reply_timing(!instant);
     for &id in silent {
         if !emu.bus_mut().set_silent(id, true) {
             return Err(Failure::new(
