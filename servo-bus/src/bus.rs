@@ -191,6 +191,12 @@ pub enum Error<E> {
         /// Its error flags.
         error: StatusError,
     },
+    /// With echo removal on, our own bytes came back altered: another device
+    /// talked at the same time on the half-duplex line, or the line is noisy.
+    Echo {
+        /// The servo addressed.
+        id: Id,
+    },
     /// Refused before sending.
     Refused(Refusal),
 }
@@ -202,7 +208,8 @@ impl<E> Error<E> {
             Error::Timeout { .. }
             | Error::Corrupt(_)
             | Error::Malformed { .. }
-            | Error::WrongId { .. } => true,
+            | Error::WrongId { .. }
+            | Error::Echo { .. } => true,
             Error::Servo { error, .. } => error.contains(StatusError::CHECKSUM),
             Error::Io(_) | Error::Refused(_) => false,
         }
@@ -238,6 +245,9 @@ impl<E: fmt::Debug> fmt::Display for Error<E> {
                 write!(f, "asked servo {expected}, servo {found} answered")
             }
             Error::Servo { id, error } => write!(f, "servo {id} reports error: {error}"),
+            Error::Echo { id } => {
+                write!(f, "the echo of the request to servo {id} came back altered")
+            }
             Error::Refused(r) => write!(f, "request refused: {r}"),
         }
     }
@@ -693,6 +703,10 @@ where
             let n = self.transport.read(&mut chunk).map_err(Error::Io)?;
             let mut data = &chunk[..n];
             let skip = echo_left.min(data.len());
+            let echo_at = tx_len - echo_left;
+            if data[..skip] != self.tx[echo_at..echo_at + skip] {
+                return Err(Error::Echo { id });
+            }
             echo_left -= skip;
             data = &data[skip..];
             loop {
@@ -1060,6 +1074,39 @@ mod tests {
             800
         );
         assert!(!b.transport_mut().read_ready().unwrap());
+    }
+
+    #[test]
+    fn altered_echo_is_reported() {
+        // The echo of PING 1 with one byte changed, then a good status.
+        let mut b = Bus::new(
+            Canned(
+                &[
+                    0xFF, 0xFF, 0x01, 0x02, 0x01, 0xFA, 0xFF, 0xFF, 0x01, 0x02, 0x00, 0xFC,
+                ],
+                0,
+            ),
+            StepClock::new(Duration::from_micros(10)),
+            Config {
+                echo: true,
+                ..Config::default()
+            },
+        );
+        assert_eq!(b.ping(id(1)), Err(Error::Echo { id: id(1) }));
+        let mut b = Bus::new(
+            Canned(
+                &[
+                    0xFF, 0xFF, 0x01, 0x02, 0x01, 0xFB, 0xFF, 0xFF, 0x01, 0x02, 0x00, 0xFC,
+                ],
+                0,
+            ),
+            StepClock::new(Duration::from_micros(10)),
+            Config {
+                echo: true,
+                ..Config::default()
+            },
+        );
+        assert_eq!(b.ping(id(1)), Ok(()));
     }
 
     #[test]

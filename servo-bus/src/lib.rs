@@ -5,6 +5,7 @@
 
 pub mod bus;
 pub mod decoder;
+pub mod fault;
 pub mod instruction;
 pub mod packet;
 pub mod registers;

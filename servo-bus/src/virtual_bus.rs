@@ -19,6 +19,7 @@ use core::fmt;
 use core::time::Duration;
 
 use crate::decoder::{DecodeError, Decoder};
+use crate::fault::SeededRng;
 use crate::instruction::{Instruction, InstructionRepr, ParseError};
 use crate::packet::{Id, MAX_PACKET_LEN};
 use crate::registers::{self, Area, Register, TABLE_LEN};
@@ -304,7 +305,7 @@ pub struct VirtualBus<P, const N: usize> {
     timed: bool,
     now: Instant,
     faults: Faults,
-    rng: u64,
+    rng: SeededRng,
     echo: bool,
     requests: u64,
     line_baud: Option<u32>,
@@ -347,7 +348,7 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
             timed: false,
             now: Instant::ZERO,
             faults: Faults::default(),
-            rng: 0,
+            rng: SeededRng::new(0),
             echo: false,
             requests: 0,
             line_baud: None,
@@ -357,8 +358,7 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
     /// Sets the fault injection and reseeds its generator.
     pub fn set_faults(&mut self, faults: Faults) {
         self.faults = faults;
-        // SplitMix64's increment keeps a zero seed from sticking at zero.
-        self.rng = faults.seed ^ 0x9E37_79B9_7F4A_7C15;
+        self.rng = SeededRng::new(faults.seed);
     }
 
     /// Repeats every byte written, as a single-wire half-duplex adapter does.
@@ -667,17 +667,17 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
         let Some(mut n) = (StatusRepr { id, error, params }).emit(&mut buf) else {
             return;
         };
-        if self.chance(self.faults.drop_reply) {
+        if self.rng.chance(self.faults.drop_reply) {
             return;
         }
-        if self.chance(self.faults.drop_byte) {
-            let at = self.below(n);
+        if self.rng.chance(self.faults.drop_byte) {
+            let at = self.rng.below(n);
             buf.copy_within(at + 1..n, at);
             n -= 1;
         }
-        if self.chance(self.faults.corrupt_byte) {
-            let at = self.below(n);
-            let bit = self.below(8);
+        if self.rng.chance(self.faults.corrupt_byte) {
+            let at = self.rng.below(n);
+            let bit = self.rng.below(8);
             buf[at] ^= 1 << bit;
         }
         let delay =
@@ -690,29 +690,6 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
         };
         let ready_at = self.now + delay + wire;
         self.push_out(&buf[..n], ready_at);
-    }
-
-    /// xorshift64* step: small, seedable and deterministic.
-    fn next_random(&mut self) -> u64 {
-        let mut x = self.rng;
-        x ^= x >> 12;
-        x ^= x << 25;
-        x ^= x >> 27;
-        self.rng = x;
-        x.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-
-    fn chance(&mut self, p: f32) -> bool {
-        if p <= 0.0 {
-            return false;
-        }
-        // 24 random bits give a uniform value in [0, 1).
-        let u = (self.next_random() >> 40) as f32 / (1u32 << 24) as f32;
-        u < p
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (self.next_random() % n.max(1) as u64) as usize
     }
 }
 

@@ -218,7 +218,10 @@ fn bus_failure(e: Error<std::io::Error>) -> Failure {
     let code = match &e {
         Error::Timeout { .. } => 3,
         Error::Servo { .. } => 4,
-        Error::Corrupt(_) | Error::Malformed { .. } | Error::WrongId { .. } => 6,
+        Error::Corrupt(_)
+        | Error::Malformed { .. }
+        | Error::WrongId { .. }
+        | Error::Echo { .. } => 6,
         Error::Refused(_) => 7,
         Error::Io(_) => 1,
     };
