@@ -1,0 +1,715 @@
+//! Episodes as in the paper (section 4): reset, adopt the starting pose, run the controller
+//! at its net rate until the robot falls, loses the path or the time is up.
+
+use std::time::Instant;
+
+use controller::{BIOLOID_19, BIOLOID_JOINTS, BioloidController, ControllerError, Genome};
+use rand_chacha::ChaCha8Rng;
+use rand_core::{Rng, SeedableRng};
+use serde::{Deserialize, Serialize};
+
+use crate::model::RobotModel;
+use crate::record::{Frame, Recording};
+use crate::servo::Ax12Params;
+use crate::world::{RoughFloor, SimConfig, World, WorldError};
+
+/// How much seeded disturbance an episode gets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum NoiseLevel {
+    /// No pushes, nominal servos, flat floor.
+    #[default]
+    None,
+    /// Small disturbances in the spirit of the paper's "small environmental disturbances
+    /// (e.g. small obstacles, impacts, rough floors)": see [`NoiseConfig::paper`].
+    Paper,
+    /// Larger pushes, more servo spread and a rough floor: see [`NoiseConfig::strong`].
+    Strong,
+}
+
+impl NoiseLevel {
+    /// The disturbance settings of this level.
+    pub fn config(self) -> NoiseConfig {
+        match self {
+            NoiseLevel::None => NoiseConfig::none(),
+            NoiseLevel::Paper => NoiseConfig::paper(),
+            NoiseLevel::Strong => NoiseConfig::strong(),
+        }
+    }
+}
+
+/// Seeded disturbances of an episode.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NoiseConfig {
+    /// Mean time between pushes on the torso (exponential), s; 0 disables pushes.
+    pub push_mean_interval_s: f32,
+    /// Push force range, N: uniform in [min, max], horizontal, uniform direction.
+    pub push_force_n: (f32, f32),
+    /// Duration of one push, s.
+    pub push_duration_s: f32,
+    /// Relative spread of each servo's motor strength, armature and friction (uniform ±).
+    pub servo_spread: f32,
+    /// Relative spread of each joint's backlash (uniform ±).
+    pub backlash_spread: f32,
+    /// Rough floor amplitude (m) and cell size (m); `None` is flat.
+    pub rough_floor: Option<(f32, f32)>,
+}
+
+impl NoiseConfig {
+    /// No noise.
+    pub fn none() -> NoiseConfig {
+        NoiseConfig {
+            push_mean_interval_s: 0.0,
+            push_force_n: (0.0, 0.0),
+            push_duration_s: 0.0,
+            servo_spread: 0.0,
+            backlash_spread: 0.0,
+            rough_floor: None,
+        }
+    }
+
+    /// The paper's level. The paper does not quantify ODE's "simulated environmental noise";
+    /// these are our choice: a push every 2 s on average of 0.5–1.5 N for 0.1 s (0.05–0.15 N·s,
+    /// up to 0.07 m/s on 2.2 kg), ±5 % servo spread (a typical motor tolerance), ±20 %
+    /// backlash spread, flat floor.
+    pub fn paper() -> NoiseConfig {
+        NoiseConfig {
+            push_mean_interval_s: 2.0,
+            push_force_n: (0.5, 1.5),
+            push_duration_s: 0.1,
+            servo_spread: 0.05,
+            backlash_spread: 0.2,
+            rough_floor: None,
+        }
+    }
+
+    /// Strong noise: a push every second of 1–4 N for 0.1 s, ±10 % servos, ±30 % backlash,
+    /// a floor of ±2 mm on a 5 cm grid.
+    pub fn strong() -> NoiseConfig {
+        NoiseConfig {
+            push_mean_interval_s: 1.0,
+            push_force_n: (1.0, 4.0),
+            push_duration_s: 0.1,
+            servo_spread: 0.1,
+            backlash_spread: 0.3,
+            rough_floor: Some((0.002, 0.05)),
+        }
+    }
+}
+
+/// When an episode run stops early.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AbortThresholds {
+    /// Fallen: torso origin below this height, m (standing straight: 0.294 m).
+    pub min_torso_height_m: f32,
+    /// Fallen: torso z axis tilted more than this from vertical, rad.
+    pub max_tilt_rad: f32,
+    /// Lost the path: the feet centre more than this far sideways from the start line, m.
+    pub max_lateral_m: f32,
+    /// Lost the path: torso heading more than this from the walking direction, rad.
+    pub max_heading_rad: f32,
+}
+
+impl Default for AbortThresholds {
+    fn default() -> Self {
+        AbortThresholds {
+            min_torso_height_m: 0.17,
+            max_tilt_rad: 45f32.to_radians(),
+            max_lateral_m: 0.5,
+            max_heading_rad: 45f32.to_radians(),
+        }
+    }
+}
+
+/// Why an episode run stopped before its time was up.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AbortReason {
+    /// The torso fell below the height threshold.
+    TorsoLow,
+    /// The torso tilted past the threshold.
+    TorsoTilt,
+    /// The robot left the path sideways.
+    LateralDeviation,
+    /// The robot turned away from the walking direction.
+    HeadingDeviation,
+    /// The simulation produced non-finite numbers.
+    Unstable,
+}
+
+impl core::fmt::Display for AbortReason {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            AbortReason::TorsoLow => "fell (torso too low)",
+            AbortReason::TorsoTilt => "fell (torso tilted)",
+            AbortReason::LateralDeviation => "lost the path (sideways)",
+            AbortReason::HeadingDeviation => "lost the path (heading)",
+            AbortReason::Unstable => "simulation unstable",
+        })
+    }
+}
+
+/// Everything that defines an episode except the genome and the seed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpisodeConfig {
+    /// Physics and servo settings.
+    pub sim: SimConfig,
+    /// Disturbances.
+    pub noise: NoiseConfig,
+    /// Maximum duration of the controller run (after the settle phase), s.
+    pub duration_s: f64,
+    /// Time given to adopt the starting pose before the run, s.
+    pub settle_s: f64,
+    /// Abort thresholds.
+    pub abort: AbortThresholds,
+}
+
+impl Default for EpisodeConfig {
+    fn default() -> Self {
+        EpisodeConfig {
+            sim: SimConfig::default(),
+            noise: NoiseConfig::none(),
+            duration_s: 20.0,
+            settle_s: 1.0,
+            abort: AbortThresholds::default(),
+        }
+    }
+}
+
+impl EpisodeConfig {
+    /// The default episode with a noise level.
+    pub fn with_noise(level: NoiseLevel) -> EpisodeConfig {
+        EpisodeConfig {
+            noise: level.config(),
+            ..EpisodeConfig::default()
+        }
+    }
+}
+
+/// What an episode measured. Everything except `wall_s` is a deterministic function of
+/// genome, configuration and seed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    /// The paper's fitness, min(Δx_right_foot, Δx_left_foot) along the walking direction
+    /// (the paper's y; our robot faces +x), m.
+    pub fitness: f64,
+    /// Displacement of the feet centre (the paper's "position") along the walking
+    /// direction, m.
+    pub distance_m: f64,
+    /// `distance_m / survived_s`, m/s (0 when nothing was survived).
+    pub speed_mps: f64,
+    /// Time of the controller run until the end or the abort, s.
+    pub survived_s: f64,
+    /// Why the run stopped early, or `None` if the time was up.
+    pub aborted: Option<AbortReason>,
+    /// Physics steps, settle phase included.
+    pub sim_steps: u64,
+    /// Wall-clock time of the episode, s (not deterministic).
+    pub wall_s: f64,
+    /// Electrical energy drawn by the servos during the run, J.
+    pub energy_j: f64,
+    /// Mean |motor torque| over servos and steps of the whole episode, N·m.
+    pub mean_torque_nm: f64,
+    /// Sideways displacement of the feet centre at the end, m.
+    pub lateral_m: f64,
+}
+
+impl Metrics {
+    /// The bits of every deterministic field, for bit-identity checks.
+    pub fn deterministic_bits(&self) -> Vec<u64> {
+        vec![
+            self.fitness.to_bits(),
+            self.distance_m.to_bits(),
+            self.speed_mps.to_bits(),
+            self.survived_s.to_bits(),
+            self.aborted.map_or(0, |r| r as u64 + 1),
+            self.sim_steps,
+            self.energy_j.to_bits(),
+            self.mean_torque_nm.to_bits(),
+            self.lateral_m.to_bits(),
+        ]
+    }
+}
+
+/// Why an episode cannot run.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SimError {
+    /// The genome does not fit the Bioloid layout or this build's math backend.
+    Genome(ControllerError),
+    /// The simulation configuration is out of range.
+    World(WorldError),
+    /// An episode setting is out of range (the message says which).
+    BadEpisode(&'static str),
+}
+
+impl core::fmt::Display for SimError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            SimError::Genome(e) => write!(f, "genome cannot drive the Bioloid: {e}"),
+            SimError::World(e) => write!(f, "{e}"),
+            SimError::BadEpisode(m) => write!(f, "bad episode config: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for SimError {}
+
+impl From<WorldError> for SimError {
+    fn from(e: WorldError) -> Self {
+        SimError::World(e)
+    }
+}
+
+impl From<ControllerError> for SimError {
+    fn from(e: ControllerError) -> Self {
+        SimError::Genome(e)
+    }
+}
+
+/// Runs one episode and returns its metrics.
+///
+/// Deterministic: the same genome, configuration and seed give bit-identical metrics (apart
+/// from `wall_s`), whichever thread runs it and whatever runs beside it.
+pub fn run_episode(genome: &Genome, cfg: &EpisodeConfig, seed: u64) -> Result<Metrics, SimError> {
+    let mut e = Episode::new(genome, cfg, seed)?;
+    e.run_to_end();
+    Ok(e.metrics())
+}
+
+/// Runs one episode, recording the link poses every `record_every_s`.
+pub fn run_episode_recorded(
+    genome: &Genome,
+    cfg: &EpisodeConfig,
+    seed: u64,
+    record_every_s: f64,
+) -> Result<(Metrics, Recording), SimError> {
+    let mut e = Episode::new(genome, cfg, seed)?;
+    e.record_every(record_every_s);
+    e.run_to_end();
+    let m = e.metrics();
+    Ok((m, e.take_recording().unwrap_or_default()))
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Phase {
+    Settle,
+    Run,
+    Done,
+}
+
+/// Where the time went, when profiling is on.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Profile {
+    /// In [`World::step`], s.
+    pub world_s: f64,
+    /// Of which inside rapier's pipeline step, s.
+    pub rapier_s: f64,
+    /// In the controller, s.
+    pub controller_s: f64,
+    /// Everything else in the episode loop (abort checks, noise, recording), s.
+    pub episode_s: f64,
+}
+
+/// An episode that can be stepped: one physics step at a time, or to the end.
+pub struct Episode {
+    world: World,
+    controller: BioloidController,
+    cfg: EpisodeConfig,
+    phase: Phase,
+    settle_steps: u64,
+    run_steps: u64,
+    run_step: u64,
+    next_net_update: u64,
+    net_updates: u64,
+    net_period_s: f64,
+    push_rng: ChaCha8Rng,
+    next_push_step: u64,
+    push_until_step: u64,
+    push_force: [f32; 3],
+    start_feet: [[f32; 3]; 2],
+    start_energy: f64,
+    aborted: Option<AbortReason>,
+    survived_s: f64,
+    wall_s: f64,
+    torso: usize,
+    feet: [usize; 2],
+    foot_sole: [[f32; 3]; 2],
+    recording: Option<(u64, Recording)>,
+    profile: Option<Profile>,
+}
+
+/// Draws a uniform number in [0, 1).
+fn uniform(rng: &mut ChaCha8Rng) -> f32 {
+    (rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32
+}
+
+fn spread(rng: &mut ChaCha8Rng, rel: f32) -> f32 {
+    1.0 + rel * (2.0 * uniform(rng) - 1.0)
+}
+
+/// Independent random streams of an episode seed: servo spread, pushes, floor.
+fn stream(seed: u64, k: u64) -> ChaCha8Rng {
+    // splitmix64 of (seed, k): distinct seeds for the streams of one episode.
+    let mut z = seed ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    ChaCha8Rng::seed_from_u64(z ^ (z >> 31))
+}
+
+impl Episode {
+    /// Resets the robot to its initial position (standing straight, all joints 0, on the
+    /// floor) and sets the controller's starting pose as the servos' goal.
+    pub fn new(genome: &Genome, cfg: &EpisodeConfig, seed: u64) -> Result<Episode, SimError> {
+        let ok = |c: bool, m| {
+            if c {
+                Ok(())
+            } else {
+                Err(SimError::BadEpisode(m))
+            }
+        };
+        ok(
+            cfg.duration_s.is_finite() && (0.0..=36_000.0).contains(&cfg.duration_s),
+            "duration must be in [0, 36000] s",
+        )?;
+        ok(
+            cfg.settle_s.is_finite() && (0.0..=60.0).contains(&cfg.settle_s),
+            "settle time must be in [0, 60] s",
+        )?;
+        let n = &cfg.noise;
+        ok(
+            n.push_mean_interval_s.is_finite()
+                && n.push_mean_interval_s >= 0.0
+                && n.push_force_n.0.is_finite()
+                && n.push_force_n.1.is_finite()
+                && n.push_force_n.0 <= n.push_force_n.1
+                && n.push_duration_s.is_finite()
+                && n.push_duration_s >= 0.0
+                && (0.0..1.0).contains(&n.servo_spread)
+                && (0.0..1.0).contains(&n.backlash_spread),
+            "noise settings out of range",
+        )?;
+        let controller = BioloidController::new(genome, &BIOLOID_19)?;
+        let model = RobotModel::bioloid();
+
+        let mut sim = cfg.sim.clone();
+        if sim.rough_floor.is_none() {
+            if let Some((amplitude_m, cell_m)) = n.rough_floor {
+                sim.rough_floor = Some(RoughFloor {
+                    amplitude_m,
+                    cell_m,
+                    seed: 0,
+                });
+            }
+        }
+        if let Some(r) = sim.rough_floor.as_mut() {
+            r.seed = stream(seed, 3).next_u64();
+        }
+        let mut servo_rng = stream(seed, 1);
+        let params: Vec<Ax12Params> = (0..model.servos().len())
+            .map(|_| {
+                let mut p = Ax12Params::datasheet(sim.supply_v, sim.backlash_rad);
+                // A stronger or weaker motor: its resistance varies.
+                p.resistance_ohm /= spread(&mut servo_rng, n.servo_spread);
+                p.armature_kgm2 *= spread(&mut servo_rng, n.servo_spread);
+                p.coulomb_nm *= spread(&mut servo_rng, 4.0 * n.servo_spread);
+                p.viscous_nms *= spread(&mut servo_rng, 4.0 * n.servo_spread);
+                p.backlash_rad *= spread(&mut servo_rng, n.backlash_spread);
+                p
+            })
+            .collect();
+        let mut world = World::new(model, &sim, &params, 0.0005, false)?;
+        let start = *controller.targets();
+        for (k, t) in start.iter().enumerate() {
+            if let Some(s) = world.servo_mut(k) {
+                s.registers.set_goal_rad(*t);
+            }
+        }
+        let dt = f64::from(sim.dt_s);
+        let settle_steps = (cfg.settle_s / dt).round() as u64;
+        let run_steps = (cfg.duration_s / dt).round() as u64;
+        let torso = model.root_link();
+        let feet = [
+            model.link_index("r_foot").unwrap_or(torso),
+            model.link_index("l_foot").unwrap_or(torso),
+        ];
+        let mut push_rng = stream(seed, 2);
+        let next_push_step = next_push(&mut push_rng, n.push_mean_interval_s, dt, 0);
+        // The sole centre of each foot, in the foot frame (the foot box's bottom face).
+        let foot_sole = [[0.005, -0.004, -0.0322], [0.005, 0.004, -0.0322]];
+        let net_period_s = f64::from(controller.update_period_s());
+        Ok(Episode {
+            world,
+            controller,
+            cfg: EpisodeConfig { sim, ..cfg.clone() },
+            phase: Phase::Settle,
+            settle_steps,
+            run_steps,
+            run_step: 0,
+            next_net_update: 0,
+            net_updates: 0,
+            net_period_s,
+            push_rng,
+            next_push_step: settle_steps + next_push_step,
+            push_until_step: 0,
+            push_force: [0.0; 3],
+            start_feet: [[0.0; 3]; 2],
+            start_energy: 0.0,
+            aborted: None,
+            survived_s: 0.0,
+            wall_s: 0.0,
+            torso,
+            feet,
+            foot_sole,
+            recording: None,
+            profile: None,
+        })
+    }
+
+    /// Records link poses every `every_s` (rounded to whole steps) from now on.
+    pub fn record_every(&mut self, every_s: f64) {
+        let dt = f64::from(self.world.dt_s());
+        let every = ((every_s / dt).round() as u64).max(1);
+        let model = RobotModel::bioloid();
+        self.recording = Some((every, Recording::new(model, every as f64 * dt)));
+        self.record_frame();
+    }
+
+    /// Turns time accounting per part on.
+    pub fn enable_profile(&mut self) {
+        self.profile = Some(Profile::default());
+        self.world.enable_profile();
+    }
+
+    /// The time accounting, if enabled.
+    pub fn profile(&self) -> Option<Profile> {
+        self.profile.map(|p| Profile {
+            rapier_s: self.world.rapier_s().unwrap_or(0.0),
+            ..p
+        })
+    }
+
+    /// The recording so far, taken out.
+    pub fn take_recording(&mut self) -> Option<Recording> {
+        self.recording.take().map(|(_, r)| r)
+    }
+
+    /// The world (for inspection).
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// True once the run has ended.
+    pub fn is_done(&self) -> bool {
+        self.phase == Phase::Done
+    }
+
+    fn foot_positions(&self) -> [[f32; 3]; 2] {
+        [
+            self.world.link_point(self.feet[0], self.foot_sole[0]),
+            self.world.link_point(self.feet[1], self.foot_sole[1]),
+        ]
+    }
+
+    fn record_frame(&mut self) {
+        let t = self.world.time_s();
+        let poses: Vec<[f32; 7]> = (0..RobotModel::bioloid().link_names().len())
+            .map(|l| {
+                let (p, q) = self.world.link_pose(l);
+                [p[0], p[1], p[2], q[0], q[1], q[2], q[3]]
+            })
+            .collect();
+        if let Some((_, r)) = self.recording.as_mut() {
+            r.frames.push(Frame { t_s: t, poses });
+        }
+    }
+
+    /// One physics step (with a net update first when one is due).
+    pub fn step(&mut self) {
+        if self.phase == Phase::Done {
+            return;
+        }
+        let t0 = self.profile.map(|_| Instant::now());
+        if self.phase == Phase::Run && self.run_step >= self.next_net_update {
+            let tc = self.profile.map(|_| Instant::now());
+            let targets: [f32; BIOLOID_JOINTS] = *self.controller.step();
+            if let (Some(p), Some(tc)) = (self.profile.as_mut(), tc) {
+                p.controller_s += tc.elapsed().as_secs_f64();
+            }
+            let goals: Vec<(usize, f32)> = targets.iter().copied().enumerate().collect();
+            self.world.send_goals(&goals);
+            self.net_updates += 1;
+            let dt = f64::from(self.world.dt_s());
+            self.next_net_update =
+                (self.net_updates as f64 * self.net_period_s / dt - 1e-9).ceil() as u64;
+        }
+        // Pushes (only during the run).
+        if self.phase == Phase::Run {
+            let step = self.world.steps();
+            if step >= self.next_push_step && self.cfg.noise.push_mean_interval_s > 0.0 {
+                let (lo, hi) = self.cfg.noise.push_force_n;
+                let mag = lo + (hi - lo) * uniform(&mut self.push_rng);
+                let ang = core::f32::consts::TAU * uniform(&mut self.push_rng);
+                self.push_force = [mag * ang.cos(), mag * ang.sin(), 0.0];
+                let dt = f64::from(self.world.dt_s());
+                self.push_until_step =
+                    step + ((f64::from(self.cfg.noise.push_duration_s) / dt).round() as u64).max(1);
+                self.next_push_step = self.push_until_step
+                    + next_push(
+                        &mut self.push_rng,
+                        self.cfg.noise.push_mean_interval_s,
+                        dt,
+                        0,
+                    );
+            }
+            if step < self.push_until_step {
+                self.world.push_link(self.torso, self.push_force);
+            }
+        }
+        let tw = self.profile.map(|_| Instant::now());
+        self.world.step();
+        if let (Some(p), Some(tw)) = (self.profile.as_mut(), tw) {
+            p.world_s += tw.elapsed().as_secs_f64();
+        }
+        match self.phase {
+            Phase::Settle => {
+                if self.world.steps() >= self.settle_steps {
+                    self.start_run();
+                }
+            }
+            Phase::Run => {
+                self.run_step += 1;
+                self.check_abort();
+                if self.phase == Phase::Run && self.run_step >= self.run_steps {
+                    self.survived_s = self.run_step as f64 * f64::from(self.world.dt_s());
+                    self.phase = Phase::Done;
+                }
+            }
+            Phase::Done => {}
+        }
+        if let Some((every, _)) = &self.recording {
+            if self.world.steps() % every == 0 {
+                self.record_frame();
+            }
+        }
+        if let (Some(p), Some(t0)) = (self.profile.as_mut(), t0) {
+            p.episode_s += t0.elapsed().as_secs_f64();
+        }
+    }
+
+    fn start_run(&mut self) {
+        self.start_feet = self.foot_positions();
+        self.start_energy = self.world.energy_j();
+        self.phase = Phase::Run;
+        self.run_step = 0;
+        self.next_net_update = 0;
+        self.net_updates = 0;
+        if self.run_steps == 0 {
+            self.phase = Phase::Done;
+        } else {
+            // A robot that already fell while adopting the pose is aborted at once.
+            self.check_abort();
+        }
+    }
+
+    fn check_abort(&mut self) {
+        let reason = self.abort_reason();
+        if let Some(r) = reason {
+            self.aborted = Some(r);
+            self.survived_s = self.run_step as f64 * f64::from(self.world.dt_s());
+            self.phase = Phase::Done;
+        }
+    }
+
+    fn abort_reason(&self) -> Option<AbortReason> {
+        if !self.world.is_finite() {
+            return Some(AbortReason::Unstable);
+        }
+        let a = &self.cfg.abort;
+        let (p, q) = self.world.link_pose(self.torso);
+        if p[2] < a.min_torso_height_m {
+            return Some(AbortReason::TorsoLow);
+        }
+        // Torso z axis in the world: third column of the rotation matrix.
+        let [x, y, z, w] = q;
+        let zz = 1.0 - 2.0 * (x * x + y * y);
+        if zz < a.max_tilt_rad.cos() {
+            return Some(AbortReason::TorsoTilt);
+        }
+        let feet = self.foot_positions();
+        let lateral =
+            0.5 * (feet[0][1] + feet[1][1]) - 0.5 * (self.start_feet[0][1] + self.start_feet[1][1]);
+        if lateral.abs() > a.max_lateral_m {
+            return Some(AbortReason::LateralDeviation);
+        }
+        // Torso x axis in the world: first column.
+        let xx = 1.0 - 2.0 * (y * y + z * z);
+        let xy = 2.0 * (x * y + w * z);
+        let heading = xy.atan2(xx);
+        if heading.abs() > a.max_heading_rad {
+            return Some(AbortReason::HeadingDeviation);
+        }
+        None
+    }
+
+    /// Steps until the run ends; returns the metrics.
+    pub fn run_to_end(&mut self) -> Metrics {
+        let t = Instant::now();
+        while self.phase != Phase::Done {
+            self.step();
+        }
+        self.wall_s += t.elapsed().as_secs_f64();
+        self.metrics()
+    }
+
+    /// The metrics so far (final once [`Episode::is_done`]).
+    pub fn metrics(&self) -> Metrics {
+        let feet = if self.phase == Phase::Settle {
+            self.start_feet
+        } else {
+            self.foot_positions()
+        };
+        let (d, lat) = if self.phase == Phase::Settle {
+            ([0.0f64; 2], 0.0)
+        } else {
+            let d = [
+                f64::from(feet[0][0]) - f64::from(self.start_feet[0][0]),
+                f64::from(feet[1][0]) - f64::from(self.start_feet[1][0]),
+            ];
+            let lat = 0.5 * (f64::from(feet[0][1]) + f64::from(feet[1][1]))
+                - 0.5 * (f64::from(self.start_feet[0][1]) + f64::from(self.start_feet[1][1]));
+            (d, lat)
+        };
+        let survived = if self.phase == Phase::Done {
+            self.survived_s
+        } else {
+            self.run_step as f64 * f64::from(self.world.dt_s())
+        };
+        let distance = 0.5 * (d[0] + d[1]);
+        Metrics {
+            fitness: d[0].min(d[1]),
+            distance_m: distance,
+            speed_mps: if survived > 0.0 {
+                distance / survived
+            } else {
+                0.0
+            },
+            survived_s: survived,
+            aborted: self.aborted,
+            sim_steps: self.world.steps(),
+            wall_s: self.wall_s,
+            energy_j: self.world.energy_j() - self.start_energy,
+            mean_torque_nm: self.world.mean_abs_torque_nm(),
+            lateral_m: lat,
+        }
+    }
+}
+
+fn next_push(rng: &mut ChaCha8Rng, mean_s: f32, dt: f64, min_steps: u64) -> u64 {
+    if mean_s <= 0.0 {
+        return u64::MAX / 2;
+    }
+    // Exponential inter-arrival times (a Poisson process of pushes).
+    let u = f64::from(uniform(rng)).max(1e-9);
+    let t = -f64::from(mean_s) * u.ln();
+    ((t / dt).round() as u64).max(min_steps).max(1)
+}

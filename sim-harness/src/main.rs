@@ -1,0 +1,438 @@
+//! `sim-harness`: run, validate, record and draw the simulated Bioloid.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use controller::Genome;
+use rand_core::SeedableRng;
+use rayon::prelude::*;
+use sim_harness::{
+    Episode, EpisodeConfig, Metrics, NoiseLevel, Recording, filmstrip, run_episode,
+    run_episode_recorded,
+};
+
+/// The 19-DoF Bioloid of the paper in rapier3d, with an AX-12 servo model (compliance,
+/// DC motor through the 254:1 gear, backlash), driven by the `controller` gait.
+///
+/// An episode resets the robot standing straight, gives it `--settle` seconds to adopt the
+/// controller's first pose, then runs the controller at its net rate (10 Hz) until the robot
+/// falls (torso low or tilted), loses the path (sideways or heading) or the time is up.
+/// Fitness is the paper's min(Δx right foot, Δx left foot) along the walking direction (+x).
+///
+/// Examples:
+///   sim-harness run --standing --seconds 10
+///   sim-harness run --genome best.json --noise paper --json
+///   sim-harness run --genome best.json --record walk.json && sim-harness filmstrip --record walk.json --out strip.png
+///   sim-harness validate --genome best.json --seeds 10
+///   sim-harness bench
+///
+/// Exit codes: 0 success (validate: robust), 1 validate verdict "not robust", 2 bad input.
+#[derive(Parser, Debug)]
+#[command(name = "sim-harness", version, verbatim_doc_comment)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run one episode and print its metrics.
+    Run(RunArgs),
+    /// The paper's robustness check: K seeds × 120 s with noise, every one without a fall.
+    Validate(ValidateArgs),
+    /// Draw side and front views of a recording at regular times (like the paper's Fig. 6).
+    Filmstrip(FilmstripArgs),
+    /// Time full episodes (with backlash) on one thread and say where the time goes.
+    Bench(BenchArgs),
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum Noise {
+    /// No disturbances.
+    None,
+    /// Pushes every ~2 s (0.5–1.5 N for 0.1 s), ±5 % servos, ±20 % backlash.
+    Paper,
+    /// Pushes every ~1 s (1–4 N), ±10 % servos, ±30 % backlash, ±2 mm rough floor.
+    Strong,
+}
+
+impl From<Noise> for NoiseLevel {
+    fn from(n: Noise) -> Self {
+        match n {
+            Noise::None => NoiseLevel::None,
+            Noise::Paper => NoiseLevel::Paper,
+            Noise::Strong => NoiseLevel::Strong,
+        }
+    }
+}
+
+#[derive(Args, Debug, Clone)]
+#[group(required = true, multiple = false)]
+struct GenomeSource {
+    /// Genome file, binary (156 bytes, `SO2G`) or JSON (`so2-genome`).
+    #[arg(long, value_name = "FILE")]
+    genome: Option<PathBuf>,
+    /// The all-zero standing genome instead of a file.
+    #[arg(long)]
+    standing: bool,
+    /// A genome drawn like the paper's first generation, from this seed.
+    #[arg(long, value_name = "SEED")]
+    paper_initial: Option<u64>,
+}
+
+impl GenomeSource {
+    fn load(&self) -> Result<Genome> {
+        if self.standing {
+            return Ok(Genome::standing());
+        }
+        if let Some(seed) = self.paper_initial {
+            return Ok(Genome::paper_initial(
+                &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+            ));
+        }
+        let Some(path) = &self.genome else {
+            bail!("give --genome FILE, --standing or --paper-initial SEED");
+        };
+        let bytes = std::fs::read(path)
+            .with_context(|| format!("cannot read genome file {}", path.display()))?;
+        Genome::from_file_bytes(&bytes)
+            .map_err(|e| anyhow::anyhow!("{}: not a genome file: {e}", path.display()))
+    }
+}
+
+#[derive(Args, Debug, Clone)]
+struct SimArgs {
+    /// Disturbances.
+    #[arg(long, value_enum, default_value = "none")]
+    noise: Noise,
+    /// Gear backlash of every joint, degrees (total dead band).
+    #[arg(long, value_name = "DEG", default_value_t = sim_harness::world::DEFAULT_BACKLASH_DEG)]
+    backlash_deg: f32,
+    /// Physics step, milliseconds.
+    #[arg(long, value_name = "MS", default_value_t = sim_harness::world::DEFAULT_DT_S * 1000.0)]
+    dt_ms: f32,
+    /// Servo supply voltage, V (the datasheet figures are at 12 V).
+    #[arg(long, value_name = "V", default_value_t = 12.0)]
+    voltage: f32,
+    /// Floor friction coefficient.
+    #[arg(long, default_value_t = 0.8)]
+    friction: f32,
+    /// Time to adopt the starting pose before the run, s.
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    settle: f64,
+}
+
+impl SimArgs {
+    fn config(&self, seconds: f64) -> EpisodeConfig {
+        let mut c = EpisodeConfig::with_noise(self.noise.into());
+        c.duration_s = seconds;
+        c.settle_s = self.settle;
+        c.sim.backlash_rad = self.backlash_deg.to_radians();
+        c.sim.dt_s = self.dt_ms / 1000.0;
+        c.sim.supply_v = self.voltage;
+        c.sim.floor_friction = self.friction;
+        c
+    }
+}
+
+#[derive(Args, Debug)]
+struct RunArgs {
+    #[command(flatten)]
+    genome: GenomeSource,
+    /// Maximum duration of the controller run, s.
+    #[arg(long, value_name = "S", default_value_t = 20.0)]
+    seconds: f64,
+    /// Noise seed.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    seed: u64,
+    #[command(flatten)]
+    sim: SimArgs,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Write the link poses over time to this JSON file (for `filmstrip`).
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
+    /// Time between recorded frames, s.
+    #[arg(long, value_name = "S", default_value_t = 0.05)]
+    record_every: f64,
+}
+
+#[derive(Args, Debug)]
+struct ValidateArgs {
+    #[command(flatten)]
+    genome: GenomeSource,
+    /// Number of seeds (episodes).
+    #[arg(long, value_name = "K", default_value_t = 10)]
+    seeds: u64,
+    /// Seconds per episode; the paper's criterion is 120.
+    #[arg(long, value_name = "S", default_value_t = 120.0)]
+    seconds: f64,
+    /// First seed; seeds are FIRST..FIRST+K.
+    #[arg(long, value_name = "FIRST", default_value_t = 0)]
+    first_seed: u64,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "N")]
+    threads: Option<usize>,
+    #[command(flatten)]
+    sim: SimArgs,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug)]
+struct FilmstripArgs {
+    /// A recording written by `run --record`.
+    #[arg(long, value_name = "FILE")]
+    record: PathBuf,
+    /// Output PNG.
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+    /// Number of frames, evenly spaced over the recording.
+    #[arg(long, value_name = "N", default_value_t = 8)]
+    frames: usize,
+}
+
+#[derive(Args, Debug)]
+struct BenchArgs {
+    /// Episodes to time.
+    #[arg(long, default_value_t = 3)]
+    episodes: u64,
+    /// Seconds per episode.
+    #[arg(long, default_value_t = 20.0)]
+    seconds: f64,
+    /// Genome (default: a paper-initial genome with seed 1, amplified ×40 so it moves).
+    #[arg(long, value_name = "FILE")]
+    genome: Option<PathBuf>,
+    #[command(flatten)]
+    sim: SimArgs,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match cli.command {
+        Command::Run(a) => cmd_run(a),
+        Command::Validate(a) => cmd_validate(a),
+        Command::Filmstrip(a) => cmd_filmstrip(a),
+        Command::Bench(a) => cmd_bench(a),
+    };
+    match r {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("sim-harness: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file and a rename, so a kill never leaves
+/// a half-written file.
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = tmp_path(path);
+    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot rename to {}", path.display()))
+}
+
+fn tmp_path(path: &Path) -> PathBuf {
+    let mut name = path
+        .file_name()
+        .map(|n| n.to_os_string())
+        .unwrap_or_default();
+    name.push(".tmp");
+    path.with_file_name(name)
+}
+
+fn print_metrics(m: &Metrics) {
+    println!("fitness      {:+.4} m", m.fitness);
+    println!("distance     {:+.4} m", m.distance_m);
+    println!("speed        {:+.4} m/s", m.speed_mps);
+    println!("survived     {:.2} s", m.survived_s);
+    match m.aborted {
+        None => println!("aborted      no (time up)"),
+        Some(r) => println!("aborted      {r}"),
+    }
+    println!("sideways     {:+.4} m", m.lateral_m);
+    println!("energy       {:.1} J", m.energy_j);
+    println!("mean torque  {:.3} N·m", m.mean_torque_nm);
+    println!("sim steps    {}", m.sim_steps);
+    println!("wall         {:.3} s", m.wall_s);
+}
+
+fn cmd_run(a: RunArgs) -> Result<ExitCode> {
+    let genome = a.genome.load()?;
+    let cfg = a.sim.config(a.seconds);
+    let m = if let Some(path) = &a.record {
+        if !(a.record_every.is_finite() && a.record_every > 0.0) {
+            bail!("--record-every must be a positive number of seconds");
+        }
+        let (m, rec) = run_episode_recorded(&genome, &cfg, a.seed, a.record_every)?;
+        write_atomic(path, rec.to_json().as_bytes())?;
+        m
+    } else {
+        run_episode(&genome, &cfg, a.seed)?
+    };
+    if a.json {
+        println!("{}", serde_json::to_string(&m)?);
+    } else {
+        print_metrics(&m);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_validate(a: ValidateArgs) -> Result<ExitCode> {
+    let genome = a.genome.load()?;
+    if a.seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    let cfg = a.sim.config(a.seconds);
+    // Check the config once before spending K episodes on it.
+    Episode::new(&genome, &cfg, a.first_seed)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()?;
+    let seeds: Vec<u64> = (a.first_seed..a.first_seed + a.seeds).collect();
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let total = seeds.len();
+    let results: Vec<(u64, Metrics)> = pool.install(|| {
+        seeds
+            .par_iter()
+            .map(|&s| {
+                let m = run_episode(&genome, &cfg, s);
+                let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                if !a.json {
+                    eprint!("\r{n}/{total} episodes");
+                    let _ = std::io::stderr().flush();
+                }
+                m.map(|m| (s, m))
+            })
+            .collect::<Result<Vec<_>, _>>()
+    })?;
+    if !a.json {
+        eprintln!();
+    }
+    let robust = results.iter().all(|(_, m)| m.aborted.is_none());
+    let survived_min = results
+        .iter()
+        .map(|(_, m)| m.survived_s)
+        .fold(f64::INFINITY, f64::min);
+    let mean_fit = results.iter().map(|(_, m)| m.fitness).sum::<f64>() / results.len() as f64;
+    if a.json {
+        let per: Vec<serde_json::Value> = results
+            .iter()
+            .map(|(s, m)| serde_json::json!({"seed": s, "metrics": m}))
+            .collect();
+        println!(
+            "{}",
+            serde_json::json!({
+                "robust": robust, "seeds": a.seeds, "seconds": a.seconds,
+                "min_survived_s": survived_min, "mean_fitness": mean_fit, "episodes": per
+            })
+        );
+    } else {
+        for (s, m) in &results {
+            let fate = m.aborted.map_or("survived".to_string(), |r| r.to_string());
+            println!(
+                "seed {s:>4}: {fate:<26} after {:>7.2} s, fitness {:+.3} m",
+                m.survived_s, m.fitness
+            );
+        }
+        println!(
+            "verdict: {} ({} of {} seeds × {} s without a fall or losing the path)",
+            if robust { "ROBUST" } else { "NOT ROBUST" },
+            results.iter().filter(|(_, m)| m.aborted.is_none()).count(),
+            a.seeds,
+            a.seconds
+        );
+    }
+    Ok(if robust {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+fn cmd_filmstrip(a: FilmstripArgs) -> Result<ExitCode> {
+    let text = std::fs::read_to_string(&a.record)
+        .with_context(|| format!("cannot read recording {}", a.record.display()))?;
+    let rec =
+        Recording::from_json(&text).map_err(|e| anyhow::anyhow!("{}: {e}", a.record.display()))?;
+    let tmp = tmp_path(&a.out).with_extension("tmp.png");
+    filmstrip::draw(&rec, &tmp, a.frames)?;
+    std::fs::rename(&tmp, &a.out)
+        .with_context(|| format!("cannot rename to {}", a.out.display()))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench_genome(path: &Option<PathBuf>) -> Result<Genome> {
+    if let Some(p) = path {
+        let bytes = std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?;
+        return Genome::from_file_bytes(&bytes)
+            .map_err(|e| anyhow::anyhow!("{}: not a genome file: {e}", p.display()));
+    }
+    Ok(sim_harness::gaits::marching())
+}
+
+fn cmd_bench(a: BenchArgs) -> Result<ExitCode> {
+    let genome = bench_genome(&a.genome)?;
+    let cfg = a.sim.config(a.seconds);
+    println!(
+        "bench: {} × {} s episodes, dt {} ms, backlash {}°, noise {:?}, one thread",
+        a.episodes, a.seconds, a.sim.dt_ms, a.sim.backlash_deg, a.sim.noise
+    );
+    let mut wall = 0.0;
+    let mut steps = 0u64;
+    let mut simulated = 0.0;
+    let mut prof = sim_harness::episode::Profile::default();
+    for i in 0..a.episodes {
+        let mut e = Episode::new(&genome, &cfg, i)?;
+        e.enable_profile();
+        let t = Instant::now();
+        let m = e.run_to_end();
+        let w = t.elapsed().as_secs_f64();
+        let p = e.profile().unwrap_or_default();
+        prof.world_s += p.world_s;
+        prof.rapier_s += p.rapier_s;
+        prof.controller_s += p.controller_s;
+        prof.episode_s += p.episode_s;
+        let sim_s = m.sim_steps as f64 * f64::from(cfg.sim.dt_s);
+        println!(
+            "episode {i}: {:.3} s wall for {:.1} s simulated ({:.0}× real time), {} steps, {:.1} µs/step, survived {:.1} s, distance {:+.3} m",
+            w,
+            sim_s,
+            sim_s / w,
+            m.sim_steps,
+            w / m.sim_steps as f64 * 1e6,
+            m.survived_s,
+            m.distance_m
+        );
+        wall += w;
+        steps += m.sim_steps;
+        simulated += sim_s;
+    }
+    println!(
+        "total: {:.1} simulated s per wall s, {:.0} steps/s, {:.1} µs/step, 20 s episode in {:.3} s",
+        simulated / wall,
+        steps as f64 / wall,
+        wall / steps as f64 * 1e6,
+        20.0 * wall / simulated
+    );
+    let other = (prof.episode_s - prof.world_s - prof.controller_s).max(0.0);
+    println!(
+        "where: world.step {:.1}% (rapier {:.1}%, servo + gear model {:.1}%), controller {:.2}%, episode loop {:.1}%, outside the loop {:.1}%",
+        100.0 * prof.world_s / wall,
+        100.0 * prof.rapier_s / wall,
+        100.0 * (prof.world_s - prof.rapier_s).max(0.0) / wall,
+        100.0 * prof.controller_s / wall,
+        100.0 * other / wall,
+        100.0 * (wall - prof.episode_s).max(0.0) / wall,
+    );
+    println!(
+        "(inside rapier, perf shows the multibody mass matrix and its LU dominate: see README)"
+    );
+    Ok(ExitCode::SUCCESS)
+}
