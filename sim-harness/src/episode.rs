@@ -212,6 +212,8 @@ pub struct Metrics {
     pub mean_torque_nm: f64,
     /// Sideways displacement of the feet centre at the end, m.
     pub lateral_m: f64,
+    /// Gear impacts (a backlash dead band crossed and closed) over the episode, all joints.
+    pub gear_impacts: u64,
 }
 
 impl Metrics {
@@ -227,6 +229,7 @@ impl Metrics {
             self.energy_j.to_bits(),
             self.mean_torque_nm.to_bits(),
             self.lateral_m.to_bits(),
+            self.gear_impacts,
         ]
     }
 }
@@ -700,6 +703,7 @@ impl Episode {
             energy_j: self.world.energy_j() - self.start_energy,
             mean_torque_nm: self.world.mean_abs_torque_nm(),
             lateral_m: lat,
+            gear_impacts: self.world.engagements(),
         }
     }
 }

@@ -16,11 +16,17 @@ pub fn marching() -> Genome {
         g[4 + 3 * neuron + 1] = w2;
         g[4 + 3 * neuron + 2] = theta;
     };
-    set(4, 0.0, 0.08, 0.0); // hip roll sway
-    set(5, -0.3, 0.0, -0.25); // hip pitch
-    set(6, 0.6, 0.0, 0.5); // knee
-    set(7, -0.3, 0.0, -0.25); // ankle pitch
-    set(8, 0.0, -0.08, 0.0); // ankle roll against the hip roll
+    let k = |name: &str, default: f32| -> f32 {
+        std::env::var(name)
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(default)
+    };
+    set(4, 0.0, k("G_ROLL", 0.08), 0.0); // hip roll sway
+    set(5, -k("G_PITCH", 0.1), 0.0, -k("G_PB", 0.125)); // hip pitch
+    set(6, 2.0 * k("G_PITCH", 0.1), 0.0, 2.0 * k("G_PB", 0.125)); // knee
+    set(7, -k("G_PITCH", 0.1), 0.0, -k("G_PB", 0.125)); // ankle pitch
+    set(8, 0.0, -k("G_ROLL", 0.08), 0.0); // ankle roll against the hip roll
     match Genome::for_layout(g, &BIOLOID_19) {
         Ok(g) => g,
         // Every gene above is finite and within bounds.

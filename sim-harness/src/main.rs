@@ -79,6 +79,9 @@ struct GenomeSource {
     /// The all-zero standing genome instead of a file.
     #[arg(long)]
     standing: bool,
+    /// The built-in marching-on-the-spot genome (`sim_harness::gaits::marching`).
+    #[arg(long)]
+    marching: bool,
     /// A genome drawn like the paper's first generation, from this seed.
     #[arg(long, value_name = "SEED")]
     paper_initial: Option<u64>,
@@ -89,13 +92,16 @@ impl GenomeSource {
         if self.standing {
             return Ok(Genome::standing());
         }
+        if self.marching {
+            return Ok(sim_harness::gaits::marching());
+        }
         if let Some(seed) = self.paper_initial {
             return Ok(Genome::paper_initial(
                 &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
             ));
         }
         let Some(path) = &self.genome else {
-            bail!("give --genome FILE, --standing or --paper-initial SEED");
+            bail!("give --genome FILE, --standing, --marching or --paper-initial SEED");
         };
         let bytes = std::fs::read(path)
             .with_context(|| format!("cannot read genome file {}", path.display()))?;
@@ -124,6 +130,10 @@ struct SimArgs {
     /// Time to adopt the starting pose before the run, s.
     #[arg(long, value_name = "S", default_value_t = 1.0)]
     settle: f64,
+    /// Apply the compliance slope as an implicit joint spring instead of an explicit torque
+    /// held over each step (an experiment; see the README).
+    #[arg(long)]
+    implicit_compliance: bool,
 }
 
 impl SimArgs {
@@ -135,6 +145,7 @@ impl SimArgs {
         c.sim.dt_s = self.dt_ms / 1000.0;
         c.sim.supply_v = self.voltage;
         c.sim.floor_friction = self.friction;
+        c.sim.implicit_compliance = self.implicit_compliance;
         c
     }
 }
@@ -377,7 +388,20 @@ fn bench_genome(path: &Option<PathBuf>) -> Result<Genome> {
     Ok(sim_harness::gaits::marching())
 }
 
+/// CPU time of this thread (user + system), s, from `/proc/thread-self/stat` (Linux; 10 ms
+/// ticks). On a shared machine this is fairer than wall time.
+fn thread_cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // After the command name: state is field 3, utime 14, stime 15 (proc(5)).
+    let utime: f64 = f.get(11)?.parse().ok()?;
+    let stime: f64 = f.get(12)?.parse().ok()?;
+    Some((utime + stime) / 100.0)
+}
+
 fn cmd_bench(a: BenchArgs) -> Result<ExitCode> {
+    let cpu0 = thread_cpu_s();
     let genome = bench_genome(&a.genome)?;
     let cfg = a.sim.config(a.seconds);
     println!(
@@ -421,6 +445,15 @@ fn cmd_bench(a: BenchArgs) -> Result<ExitCode> {
         wall / steps as f64 * 1e6,
         20.0 * wall / simulated
     );
+    if let (Some(c0), Some(c1)) = (cpu0, thread_cpu_s()) {
+        let cpu = c1 - c0;
+        println!(
+            "cpu:   {:.1} simulated s per CPU s, {:.1} µs CPU per step ({:.0} % of the wall time on CPU)",
+            simulated / cpu,
+            cpu / steps as f64 * 1e6,
+            100.0 * cpu / wall
+        );
+    }
     let other = (prof.episode_s - prof.world_s - prof.controller_s).max(0.0);
     println!(
         "where: world.step {:.1}% (rapier {:.1}%, servo + gear model {:.1}%), controller {:.2}%, episode loop {:.1}%, outside the loop {:.1}%",

@@ -254,6 +254,8 @@ pub struct Ax12 {
     present_position_raw: u16,
     /// Present output speed, rad/s.
     present_speed_rad_s: f32,
+    /// d(duty)/d(−output) on the compliance slope, per rad.
+    duty_gain: f32,
 }
 
 impl Ax12 {
@@ -269,6 +271,7 @@ impl Ax12 {
             duty: 0.0,
             present_position_raw: raw,
             present_speed_rad_s: 0.0,
+            duty_gain: 0.0,
         }
     }
 
@@ -295,13 +298,44 @@ impl Ax12 {
                 d
             };
         }
+        self.duty_gain = 0.0;
         self.duty = if self.registers.torque_enable {
             let error = (self.reference_units + 0.5) as i32 - i32::from(self.present_position_raw);
-            self.registers.compliance_duty(error)
+            let duty = self.registers.compliance_duty(error);
+            let limit =
+                f32::from(self.registers.torque_limit_raw.min(RAW_MAX)) / f32::from(RAW_MAX);
+            if duty != 0.0 && duty.abs() < limit {
+                // On the compliance slope: the duty falls by (limit − punch)/slope per unit
+                // the output moves towards the goal.
+                let (margin, slope) = if error > 0 {
+                    (
+                        self.registers.ccw_compliance_margin,
+                        self.registers.ccw_compliance_slope,
+                    )
+                } else {
+                    (
+                        self.registers.cw_compliance_margin,
+                        self.registers.cw_compliance_slope,
+                    )
+                };
+                let _ = margin;
+                let punch = (f32::from(self.registers.punch_raw.min(RAW_MAX)) / f32::from(RAW_MAX))
+                    .min(limit);
+                self.duty_gain =
+                    (limit - punch) / f32::from(effective_slope(slope)) * POSITION_UNITS_PER_RAD;
+            }
+            duty
         } else {
             0.0
         };
         self.duty
+    }
+
+    /// The local slope of the firmware's duty against the output angle at the last update,
+    /// duty per rad (≥ 0: the duty falls as the output moves towards the goal). Non-zero only
+    /// on the compliance slope, where the simulation treats it as an implicit spring.
+    pub fn duty_gain_per_rad(&self) -> f32 {
+        self.duty_gain
     }
 
     /// Re-synchronises the firmware to a pose without dynamics (after a reset).
@@ -310,6 +344,7 @@ impl Ax12 {
         self.reference_units = f32::from(self.present_position_raw);
         self.registers.goal_position_raw = self.present_position_raw;
         self.duty = 0.0;
+        self.duty_gain = 0.0;
         self.present_speed_rad_s = 0.0;
     }
 

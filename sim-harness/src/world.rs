@@ -71,6 +71,10 @@ pub struct SimConfig {
     pub rough_floor: Option<RoughFloor>,
     /// Gravity, m/s² (negative: down).
     pub gravity_z: f32,
+    /// Treat the compliance slope as an implicit joint spring (rapier's `set_spring`)
+    /// instead of an explicit torque held over the step. Off by default: it did not improve
+    /// the step convergence (README, "Speed and step size").
+    pub implicit_compliance: bool,
 }
 
 impl Default for SimConfig {
@@ -87,12 +91,14 @@ impl Default for SimConfig {
             servo_period_steps: 1,
             rough_floor: None,
             gravity_z: -9.81,
+            implicit_compliance: false,
         }
     }
 }
 
-/// The default physics step, s (see the README's convergence and speed figures).
-pub const DEFAULT_DT_S: f32 = 0.008;
+/// The default physics step, s: 1/120 s, 12 steps per 10 Hz net update (see the README's
+/// convergence and speed figures; the paper's ODE simulation used 10 ms).
+pub const DEFAULT_DT_S: f32 = 1.0 / 120.0;
 /// The default gear backlash, degrees. No AX-12 figure was found; the MX-28 has 0.33°,
 /// simulators use 0.5–1° for similar plastic gears, and the issue asks for about 1°.
 pub const DEFAULT_BACKLASH_DEG: f32 = 1.0;
@@ -205,6 +211,8 @@ struct JointRt {
     tau_applied: f32,
     /// Impact impulse to hand over in the next step, as a torque, N·m.
     impulse_torque: f32,
+    /// The compliance slope as an implicit spring this step: (stiffness N·m/rad, rest rad).
+    spring: (f32, f32),
 }
 
 /// A world: floor, robot, servos and a bus queue. Built per episode; not shared between
@@ -340,6 +348,7 @@ impl World {
                 qdot_before: 0.0,
                 tau_applied: 0.0,
                 impulse_torque: 0.0,
+                spring: (0.0, 0.0),
             });
         }
         let servos: Vec<Ax12> = params.iter().map(|p| Ax12::new(*p, 0.0)).collect();
@@ -702,7 +711,16 @@ impl World {
             let s = &self.servos[k];
             let p = &s.params;
             let tau = s.drive_torque();
-            j.tau_applied = tau + j.impulse_torque;
+            let full = p.drive_torque(1.0);
+            let gain = s.duty_gain_per_rad();
+            j.spring = if j.gear.engaged && self.cfg.implicit_compliance && gain > 0.0 && full > 0.0
+            {
+                // duty(q) = duty₀ − gain·(q − q₀) as rapier's implicit spring k·(rest − q).
+                (full * gain, states[k].0 + s.duty() / gain)
+            } else {
+                (0.0, 0.0)
+            };
+            j.tau_applied = if j.spring.0 > 0.0 { 0.0 } else { tau } + j.impulse_torque;
             j.qdot_before = states[k].1;
             let emf = if s.registers.torque_enable {
                 p.back_emf_damping()
@@ -757,6 +775,15 @@ impl World {
                 self.abs_torque_sum += f64::from((tau - emf * motor_speed).abs());
             }
             self.servo_updates += 1;
+        }
+        let springs: Vec<(usize, (f32, f32))> =
+            self.joints.iter().map(|j| (j.link_id, j.spring)).collect();
+        if let Some(mb) = self.multibody_mut() {
+            for (link_id, (k, rest)) in springs {
+                if let Some(l) = mb.link_mut(link_id) {
+                    l.joint.set_spring(3, k, rest);
+                }
+            }
         }
         for (link, f) in std::mem::take(&mut self.external) {
             if let Some(b) = self.links.get(link).and_then(|h| self.bodies.get_mut(*h)) {
@@ -818,8 +845,11 @@ impl World {
                 } else {
                     -j.gear.side * p.coulomb_nm
                 };
-                let flank =
-                    j.tau_applied - b * v - p.armature_kgm2 * (v - j.qdot_before) / dt - friction;
+                let spring = j.spring.0 * (j.spring.1 - q);
+                let flank = j.tau_applied + spring
+                    - b * v
+                    - p.armature_kgm2 * (v - j.qdot_before) / dt
+                    - friction;
                 j.gear.motor_rad = q + j.gear.side * half;
                 j.gear.motor_rad_s = v;
                 if j.gear.side * flank < 0.0 {
