@@ -9,12 +9,15 @@ pub mod fault;
 pub mod instruction;
 pub mod packet;
 pub mod registers;
+pub mod startup;
 pub mod status;
 pub mod time;
 pub mod virtual_bus;
 
 #[cfg(feature = "std")]
 pub mod emulator;
+#[cfg(feature = "std")]
+pub mod play;
 #[cfg(feature = "std")]
 pub mod serial;
 

@@ -784,7 +784,7 @@ mod tests {
             },
         );
         assert_eq!(reply, [0xFF, 0xFF, 0x01, 0x02, 0x00, 0xFC]);
-        assert_eq!(request(&mut vb, 0xFE, Instruction::Action), []);
+        assert_eq!(request(&mut vb, 0xFE, Instruction::Action), [0u8; 0]);
         assert_eq!(vb.servo(1).unwrap().get(&registers::GOAL_POSITION), 500);
     }
 
@@ -940,7 +940,7 @@ mod tests {
                     data: &[1]
                 }
             ),
-            []
+            [0u8; 0]
         );
         assert_eq!(
             request(
@@ -971,7 +971,7 @@ mod tests {
                     count: 1
                 }
             ),
-            []
+            [0u8; 0]
         );
         // "Even if Status Return Level(16) is 0, Dynamixel returns Status Packet all the time for Ping".
         assert_eq!(request(&mut vb, 1, Instruction::Ping).len(), 6);
@@ -989,14 +989,14 @@ mod tests {
                     data: &[1]
                 }
             ),
-            []
+            [0u8; 0]
         );
         assert_eq!(vb.servo(1).unwrap().get(&registers::LED), 1);
         assert_eq!(vb.servo(2).unwrap().get(&registers::LED), 1);
-        assert_eq!(request(&mut vb, 0xFE, Instruction::Ping), []);
+        assert_eq!(request(&mut vb, 0xFE, Instruction::Ping), [0u8; 0]);
         let blocks = [1, 0x00, 0x01, 2, 0x00, 0x03];
         let sync = SyncWrite::new(GOAL, 2, &blocks).unwrap();
-        assert_eq!(request(&mut vb, 0xFE, Instruction::SyncWrite(sync)), []);
+        assert_eq!(request(&mut vb, 0xFE, Instruction::SyncWrite(sync)), [0u8; 0]);
         assert_eq!(vb.servo(1).unwrap().get(&registers::GOAL_POSITION), 0x100);
         assert_eq!(vb.servo(2).unwrap().get(&registers::GOAL_POSITION), 0x300);
         // SYNC_WRITE addressed to one servo is refused.
@@ -1169,7 +1169,7 @@ mod tests {
         );
         vb.set_echo(false);
         assert!(vb.set_silent(2, true));
-        assert_eq!(request(&mut vb, 2, Instruction::Ping), []);
+        assert_eq!(request(&mut vb, 2, Instruction::Ping), [0u8; 0]);
         assert!(!vb.set_silent(3, true));
     }
 
@@ -1213,9 +1213,9 @@ mod tests {
         );
         vb.set_line_baud(Some(1_000_000));
         assert_eq!(request(&mut vb, 1, Instruction::Ping).len(), 6);
-        assert_eq!(request(&mut vb, 2, Instruction::Ping), []);
+        assert_eq!(request(&mut vb, 2, Instruction::Ping), [0u8; 0]);
         vb.set_line_baud(Some(57_600));
-        assert_eq!(request(&mut vb, 1, Instruction::Ping), []);
+        assert_eq!(request(&mut vb, 1, Instruction::Ping), [0u8; 0]);
         assert_eq!(request(&mut vb, 2, Instruction::Ping).len(), 6);
     }
 

@@ -1,0 +1,574 @@
+//! Bringing a bus of AX-12As up for a gait, the same on a PC and on a
+//! microcontroller: check that each servo answers and is sane, configure it from a
+//! [`Profile`], and turn joint limits into goal limits in ticks that are never
+//! exceeded.
+//!
+//! This module is `no_std` and knows nothing of the controller: a joint is a servo
+//! ID and a range in radians. `play` (feature `std`) builds the host player on it;
+//! firmware can call the same functions on its UART bus.
+//!
+//! ```
+//! use core::time::Duration;
+//! use servo_bus::startup::{self, GoalLimits, Profile};
+//! use servo_bus::{Bus, Config, Id, PositionTicks, StepClock, virtual_bus::VirtualBus};
+//!
+//! let servos = VirtualBus::<_, 2>::with_linear_plant(&[1, 2]).unwrap();
+//! let mut bus = Bus::new(servos, StepClock::new(Duration::from_micros(50)), Config::default());
+//! let profile = Profile::default();
+//! let one = Id::servo(1).unwrap();
+//! let info = startup::check_servo(&mut bus, one, &profile).unwrap();
+//! assert_eq!(info.model, startup::AX12_MODEL_NUMBER);
+//! startup::configure_servo(&mut bus, &info, &profile).unwrap();
+//!
+//! // A knee that bends 0..2 rad: goals are clamped to ticks inside that range.
+//! let knee = GoalLimits::from_radians(one, 0.0, 2.0).unwrap();
+//! assert_eq!(knee.goal(-1.0), PositionTicks(512));
+//! assert!(knee.goal(5.0).to_radians() <= 2.0);
+//! ```
+
+use core::fmt;
+use core::time::Duration;
+
+use embedded_io::{Read, ReadReady, Write};
+
+use crate::bus::{Bus, Error, ServoState, StatusReturnLevel};
+use crate::packet::Id;
+use crate::registers::{self, PositionTicks};
+use crate::status::StatusError;
+use crate::time::Clock;
+
+/// Model Number (0) of the AX-12, AX-12+ and AX-12A: "12 (0x000C)" (e-manual,
+/// AX-12A control table).
+pub const AX12_MODEL_NUMBER: u16 = 12;
+
+/// How the servos are set up for a gait, and what counts as healthy.
+///
+/// With the `std` feature it reads from TOML (every field optional, unknown fields
+/// refused), e.g.
+///
+/// ```toml
+/// return_delay_us = 0
+/// compliance_slope = 64
+/// torque_limit = 800
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "std",
+    derive(serde::Deserialize, serde::Serialize),
+    serde(default, deny_unknown_fields)
+)]
+pub struct Profile {
+    /// Return Delay Time (5), µs, 0–508 in steps of 2. Default 100: shorter than the
+    /// factory 500 so monitoring costs less bus time, with room left for adapters
+    /// that switch direction slowly. Written only when it differs (it is EEPROM).
+    pub return_delay_us: u16,
+    /// CW and CCW Compliance Margin (26, 27), ticks. Default 1, the factory value.
+    pub compliance_margin: u8,
+    /// CW and CCW Compliance Slope (28, 29). The e-manual lists 7 levels
+    /// (2, 4, 8, 16, 32, 64, 128); larger is softer. Default 32, the factory value.
+    pub compliance_slope: u8,
+    /// Punch (48), 32–1023. Default 32, the factory value.
+    pub punch: u16,
+    /// Torque Limit (34), 0–1023 of the stall torque. Default 1023.
+    pub torque_limit: u16,
+    /// Moving Speed (32) while the gait runs, 0–1023; 0 is "no speed control", the
+    /// servo's top speed, so it follows the goal stream as the simulation assumes.
+    /// Default 0.
+    pub moving_speed: u16,
+    /// Speed of the slow ramp from the present pose to the gait's first pose, rad/s
+    /// at the joint. Also written as Moving Speed during the ramp, so even a jump
+    /// (a joint found outside its limits) is slow. Default 0.5 rad/s (≈ 29°/s).
+    pub ramp_speed_rad_s: f32,
+    /// Shortest ramp, seconds. Default 1.
+    pub min_ramp_s: f32,
+    /// Lowest healthy Present Voltage, V. Default 9.0 (the AX-12A's rated 9–12 V).
+    pub min_voltage_v: f32,
+    /// Highest healthy Present Voltage, V. Default 12.6 (a full 3S LiPo).
+    pub max_voltage_v: f32,
+    /// Highest healthy Present Temperature, °C. Default 65, below the factory
+    /// Temperature Limit of 70 at which the servo raises Overheating.
+    pub max_temperature_c: u8,
+}
+
+impl Default for Profile {
+    fn default() -> Profile {
+        Profile {
+            return_delay_us: 100,
+            compliance_margin: 1,
+            compliance_slope: 32,
+            punch: 32,
+            torque_limit: 1023,
+            moving_speed: 0,
+            ramp_speed_rad_s: 0.5,
+            min_ramp_s: 1.0,
+            min_voltage_v: 9.0,
+            max_voltage_v: 12.6,
+            max_temperature_c: 65,
+        }
+    }
+}
+
+/// A [`Profile`] field with a value the servos or the player cannot use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ProfileError {
+    /// The field.
+    pub field: &'static str,
+    /// What it may be.
+    pub allowed: &'static str,
+}
+
+impl fmt::Display for ProfileError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "profile: {} must be {}", self.field, self.allowed)
+    }
+}
+
+impl core::error::Error for ProfileError {}
+
+impl Profile {
+    /// Checks every field against the control table and common sense.
+    pub fn validate(&self) -> Result<(), ProfileError> {
+        let bad = |field, allowed| Err(ProfileError { field, allowed });
+        if self.return_delay_us > 508 {
+            return bad("return_delay_us", "0-508");
+        }
+        if registers::PUNCH.check_range(self.punch).is_err() {
+            return bad("punch", "32-1023");
+        }
+        if self.torque_limit > 1023 {
+            return bad("torque_limit", "0-1023");
+        }
+        if self.moving_speed > 1023 {
+            return bad("moving_speed", "0-1023");
+        }
+        if !(self.ramp_speed_rad_s.is_finite() && self.ramp_speed_rad_s > 0.0) {
+            return bad("ramp_speed_rad_s", "a positive number");
+        }
+        if !(self.min_ramp_s.is_finite() && self.min_ramp_s >= 0.0) {
+            return bad("min_ramp_s", "a number >= 0");
+        }
+        let volts_ok = self.min_voltage_v.is_finite()
+            && self.max_voltage_v.is_finite()
+            && self.min_voltage_v < self.max_voltage_v;
+        if !volts_ok {
+            return bad("min_voltage_v/max_voltage_v", "finite with min < max");
+        }
+        Ok(())
+    }
+
+    /// The Return Delay Time register value: 2 µs a unit.
+    pub fn return_delay_raw(&self) -> u8 {
+        (self.return_delay_us / 2).min(254) as u8
+    }
+
+    /// The return delay the bus should wait for, once the servos are configured.
+    pub fn return_delay(&self) -> Duration {
+        Duration::from_micros(2 * u64::from(self.return_delay_raw()))
+    }
+
+    /// Moving Speed (32) for the ramp.
+    pub fn ramp_moving_speed(&self) -> u16 {
+        registers::moving_speed_from_radians_per_second(self.ramp_speed_rad_s)
+    }
+
+    /// Whether Present Voltage `raw` (0.1 V a unit) is within the healthy range.
+    pub fn voltage_ok(&self, raw: u8) -> bool {
+        let v = f32::from(raw) / 10.0;
+        v >= self.min_voltage_v && v <= self.max_voltage_v
+    }
+}
+
+/// What [`check_servo`] found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ServoInfo {
+    /// The servo.
+    pub id: Id,
+    /// Model Number (0).
+    pub model: u16,
+    /// Firmware Version (2).
+    pub firmware: u8,
+    /// Return Delay Time (5) as found, 2 µs a unit.
+    pub return_delay_raw: u8,
+    /// CW Angle Limit (6), ticks: the lowest goal the servo accepts.
+    pub cw_angle_limit: u16,
+    /// CCW Angle Limit (8), ticks: the highest goal the servo accepts.
+    pub ccw_angle_limit: u16,
+    /// Status Return Level (16).
+    pub status_return_level: StatusReturnLevel,
+    /// Position, speed, load, voltage and temperature at the check.
+    pub state: ServoState,
+}
+
+/// Why a servo is not ready for a gait.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StartupError<E> {
+    /// No answer to PING.
+    Missing {
+        /// The servo.
+        id: Id,
+    },
+    /// It answers PING but not READ: Status Return Level 0.
+    NoReadReplies {
+        /// The servo.
+        id: Id,
+    },
+    /// Not an AX-12.
+    WrongModel {
+        /// The servo.
+        id: Id,
+        /// Its Model Number.
+        model: u16,
+    },
+    /// Present Voltage outside the profile's range, 0.1 V a unit.
+    Voltage {
+        /// The servo.
+        id: Id,
+        /// Present Voltage, 0.1 V a unit.
+        raw: u8,
+    },
+    /// Present Temperature above the profile's maximum, °C.
+    Temperature {
+        /// The servo.
+        id: Id,
+        /// Present Temperature, °C.
+        celsius: u8,
+    },
+    /// The servo reports error bits (Input Voltage, Overheating, Overload, …).
+    ServoError {
+        /// The servo.
+        id: Id,
+        /// Its flags.
+        error: StatusError,
+    },
+    /// CW = CCW Angle Limit = 0: the servo is in wheel mode and ignores goals.
+    WheelMode {
+        /// The servo.
+        id: Id,
+    },
+    /// The joint's range and the servo's angle limits do not overlap.
+    NoRange {
+        /// The servo.
+        id: Id,
+    },
+    /// Anything else on the bus (link failure, corrupt reply, refused write).
+    Bus(Error<E>),
+}
+
+impl<E: fmt::Debug> fmt::Display for StartupError<E> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StartupError::Missing { id } => write!(
+                f,
+                "servo {id} does not answer: check its ID, the baud rate, power and wiring"
+            ),
+            StartupError::NoReadReplies { id } => write!(
+                f,
+                "servo {id} answers PING but not READ (status_return_level 0); set it to 1 or 2"
+            ),
+            StartupError::WrongModel { id, model } => write!(
+                f,
+                "servo {id} has model number {model}, not an AX-12 ({AX12_MODEL_NUMBER})"
+            ),
+            StartupError::Voltage { id, raw } => write!(
+                f,
+                "servo {id} reads {}.{} V, outside the profile's voltage range",
+                raw / 10,
+                raw % 10
+            ),
+            StartupError::Temperature { id, celsius } => write!(
+                f,
+                "servo {id} is at {celsius} °C, above the profile's maximum"
+            ),
+            StartupError::ServoError { id, error } => {
+                write!(f, "servo {id} reports error: {error}")
+            }
+            StartupError::WheelMode { id } => write!(
+                f,
+                "servo {id} is in wheel mode (both angle limits 0) and would not hold a position"
+            ),
+            StartupError::NoRange { id } => write!(
+                f,
+                "servo {id}: its angle-limit registers leave no room inside the joint's limits"
+            ),
+            StartupError::Bus(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl<E: fmt::Debug> core::error::Error for StartupError<E> {}
+
+impl<E> From<Error<E>> for StartupError<E> {
+    fn from(e: Error<E>) -> Self {
+        match e {
+            Error::Servo { id, error } => StartupError::ServoError { id, error },
+            e => StartupError::Bus(e),
+        }
+    }
+}
+
+/// Start-up step 1 for one servo: it answers PING, it is an AX-12, its Status
+/// Return Level lets READ answer (the bus is told the level), its voltage and
+/// temperature are within `profile`, and it is not in wheel mode.
+pub fn check_servo<T, C>(
+    bus: &mut Bus<T, C>,
+    id: Id,
+    profile: &Profile,
+) -> Result<ServoInfo, StartupError<T::Error>>
+where
+    T: Read + Write + ReadReady,
+    C: Clock,
+{
+    match bus.ping(id) {
+        Ok(()) => {}
+        Err(Error::Timeout { .. }) => return Err(StartupError::Missing { id }),
+        Err(e) => return Err(e.into()),
+    }
+    // Addresses 0–9 in one READ: model, firmware, ID, baud, return delay, angle limits.
+    let mut head = [0u8; 10];
+    match bus.read(id, registers::MODEL_NUMBER.address, &mut head) {
+        Ok(()) => {}
+        Err(Error::Timeout { .. }) => return Err(StartupError::NoReadReplies { id }),
+        Err(e) => return Err(e.into()),
+    }
+    let model = u16::from_le_bytes([head[0], head[1]]);
+    if model != AX12_MODEL_NUMBER {
+        return Err(StartupError::WrongModel { id, model });
+    }
+    let level_raw = bus.read_register(id, &registers::STATUS_RETURN_LEVEL)?;
+    let status_return_level = StatusReturnLevel::from_raw(level_raw as u8).unwrap_or_default();
+    bus.set_status_return_level(id, status_return_level);
+    let state = bus.read_state(id)?;
+    if !profile.voltage_ok(state.voltage.0) {
+        return Err(StartupError::Voltage {
+            id,
+            raw: state.voltage.0,
+        });
+    }
+    if state.temperature.0 > profile.max_temperature_c {
+        return Err(StartupError::Temperature {
+            id,
+            celsius: state.temperature.0,
+        });
+    }
+    let info = ServoInfo {
+        id,
+        model,
+        firmware: head[2],
+        return_delay_raw: head[5],
+        cw_angle_limit: u16::from_le_bytes([head[6], head[7]]),
+        ccw_angle_limit: u16::from_le_bytes([head[8], head[9]]),
+        status_return_level,
+        state,
+    };
+    if info.cw_angle_limit == 0 && info.ccw_angle_limit == 0 {
+        return Err(StartupError::WheelMode { id });
+    }
+    Ok(info)
+}
+
+/// Start-up step 2 for one servo: return delay (only if it differs: it is EEPROM),
+/// compliance margins and slopes, punch and torque limit from `profile`. Torque
+/// stays as it is. Afterwards set the bus's `Config::return_delay` to
+/// [`Profile::return_delay`].
+pub fn configure_servo<T, C>(
+    bus: &mut Bus<T, C>,
+    info: &ServoInfo,
+    profile: &Profile,
+) -> Result<(), StartupError<T::Error>>
+where
+    T: Read + Write + ReadReady,
+    C: Clock,
+{
+    let id = info.id;
+    if info.return_delay_raw != profile.return_delay_raw() {
+        bus.write_register(
+            id,
+            &registers::RETURN_DELAY_TIME,
+            u16::from(profile.return_delay_raw()),
+        )?;
+    }
+    let (m, s) = (profile.compliance_margin, profile.compliance_slope);
+    bus.write_bytes(id, registers::CW_COMPLIANCE_MARGIN.address, &[m, m, s, s])?;
+    bus.write_register(id, &registers::PUNCH, profile.punch)?;
+    bus.write_register(id, &registers::TORQUE_LIMIT, profile.torque_limit)?;
+    Ok(())
+}
+
+/// The goals one servo may be sent, in ticks: the joint's limits, rounded inward so
+/// that no tick inside is beyond them, and cut to the servo's angle-limit registers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GoalLimits {
+    /// The servo.
+    pub id: Id,
+    /// Lowest goal.
+    pub min: PositionTicks,
+    /// Highest goal.
+    pub max: PositionTicks,
+}
+
+impl GoalLimits {
+    /// The ticks whose angle ([`PositionTicks::to_radians`]) lies within
+    /// `min_rad..=max_rad`; `None` if there are none or a limit is not finite.
+    pub fn from_radians(id: Id, min_rad: f32, max_rad: f32) -> Option<GoalLimits> {
+        if !(min_rad.is_finite() && max_rad.is_finite()) {
+            return None;
+        }
+        let min = (0..=PositionTicks::MAX.0)
+            .map(PositionTicks)
+            .find(|t| t.to_radians() >= min_rad)?;
+        let max = (0..=PositionTicks::MAX.0)
+            .rev()
+            .map(PositionTicks)
+            .find(|t| t.to_radians() <= max_rad)?;
+        (min <= max).then_some(GoalLimits { id, min, max })
+    }
+
+    /// These limits cut to a servo's CW/CCW Angle Limit registers (6, 8): goals
+    /// outside them raise the servo's Angle Limit error and are not carried out.
+    pub fn within_angle_limits(self, cw: u16, ccw: u16) -> Option<GoalLimits> {
+        let min = self.min.max(PositionTicks(cw));
+        let max = self.max.min(PositionTicks(ccw));
+        (min <= max).then_some(GoalLimits { min, max, ..self })
+    }
+
+    /// A tick clamped into these limits.
+    pub fn clamp(&self, ticks: PositionTicks) -> PositionTicks {
+        ticks.max(self.min).min(self.max)
+    }
+
+    /// The goal for a joint target in radians: the nearest tick
+    /// ([`PositionTicks::from_radians`]), clamped into these limits. NaN maps to
+    /// the lower limit. Never outside `min..=max`.
+    pub fn goal(&self, target_rad: f32) -> PositionTicks {
+        let (lo, hi) = (self.min.to_radians(), self.max.to_radians());
+        // Written out rather than `f32::clamp`, which keeps NaN.
+        let r = if target_rad >= hi {
+            hi
+        } else if target_rad >= lo {
+            target_rad
+        } else {
+            lo
+        };
+        self.clamp(PositionTicks::from_radians(r).unwrap_or(self.min))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bus::Config;
+    use crate::time::StepClock;
+    use crate::virtual_bus::{LinearPlant, VirtualBus};
+
+    type Vb = VirtualBus<LinearPlant<4>, 4>;
+
+    fn id(raw: u8) -> Id {
+        Id::servo(raw).unwrap()
+    }
+
+    fn bus() -> Bus<Vb, StepClock> {
+        let vb = VirtualBus::with_linear_plant(&[1, 2, 3]).unwrap();
+        Bus::new(
+            vb,
+            StepClock::new(Duration::from_micros(50)),
+            Config::default(),
+        )
+    }
+
+    #[test]
+    fn goal_limits_round_inward() {
+        // -2.5 rad is 23.07 ticks: 23 would be 0.0004 rad beyond the limit.
+        let l = GoalLimits::from_radians(id(1), -2.5, 2.5).unwrap();
+        assert_eq!(l.min, PositionTicks(24));
+        assert!(l.min.to_radians() >= -2.5);
+        assert!(PositionTicks(23).to_radians() < -2.5);
+        assert!(l.max.to_radians() <= 2.5);
+        assert!(PositionTicks(l.max.0 + 1).to_radians() > 2.5);
+        assert_eq!(l.goal(-3.0), l.min);
+        assert_eq!(l.goal(f32::NAN), l.min);
+        assert_eq!(l.goal(f32::INFINITY), l.max);
+        assert_eq!(l.goal(0.0), PositionTicks::CENTER);
+        // Beyond the servo's own range the limits stop at its ends.
+        let wide = GoalLimits::from_radians(id(1), -9.0, 9.0).unwrap();
+        assert_eq!((wide.min, wide.max), (PositionTicks(0), PositionTicks::MAX));
+        assert!(GoalLimits::from_radians(id(1), 1.0, 0.9).is_none());
+        assert!(GoalLimits::from_radians(id(1), f32::NAN, 0.9).is_none());
+        let cut = l.within_angle_limits(500, 600).unwrap();
+        assert_eq!((cut.min.0, cut.max.0), (500, 600));
+        assert!(l.within_angle_limits(1000, 1023).is_none());
+    }
+
+    #[test]
+    fn check_and_configure_a_virtual_servo() {
+        let mut bus = bus();
+        let p = Profile::default();
+        let info = check_servo(&mut bus, id(2), &p).unwrap();
+        assert_eq!(info.model, 12);
+        assert_eq!(info.return_delay_raw, 250);
+        assert_eq!((info.cw_angle_limit, info.ccw_angle_limit), (0, 1023));
+        configure_servo(&mut bus, &info, &p).unwrap();
+        let t = bus.transport().servo(2).unwrap();
+        assert_eq!(t.get(&registers::RETURN_DELAY_TIME), 50);
+        assert_eq!(t.get(&registers::CCW_COMPLIANCE_SLOPE), 32);
+        assert_eq!(t.get(&registers::TORQUE_LIMIT), 1023);
+        assert!(!t.torque_enabled());
+    }
+
+    #[test]
+    fn check_refuses_what_is_not_ready() {
+        let mut bus = bus();
+        let p = Profile::default();
+        assert_eq!(
+            check_servo(&mut bus, id(9), &p),
+            Err(StartupError::Missing { id: id(9) })
+        );
+        let vb = bus.transport_mut();
+        vb.servo_mut(1).unwrap().set(&registers::MODEL_NUMBER, 18);
+        vb.servo_mut(2)
+            .unwrap()
+            .set(&registers::PRESENT_VOLTAGE, 85);
+        vb.servo_mut(3)
+            .unwrap()
+            .set(&registers::PRESENT_TEMPERATURE, 66);
+        assert_eq!(
+            check_servo(&mut bus, id(1), &p),
+            Err(StartupError::WrongModel {
+                id: id(1),
+                model: 18
+            })
+        );
+        let e = check_servo(&mut bus, id(2), &p).unwrap_err();
+        assert_eq!(e, StartupError::Voltage { id: id(2), raw: 85 });
+        assert!(e.to_string().contains("8.5 V"), "{e}");
+        assert_eq!(
+            check_servo(&mut bus, id(3), &p),
+            Err(StartupError::Temperature {
+                id: id(3),
+                celsius: 66
+            })
+        );
+    }
+
+    #[test]
+    fn profile_validation_names_the_field() {
+        assert_eq!(Profile::default().validate(), Ok(()));
+        let p = Profile {
+            punch: 5,
+            ..Profile::default()
+        };
+        assert_eq!(p.validate().unwrap_err().field, "punch");
+        let p = Profile {
+            ramp_speed_rad_s: 0.0,
+            ..Profile::default()
+        };
+        assert_eq!(p.validate().unwrap_err().field, "ramp_speed_rad_s");
+        assert_eq!(
+            Profile {
+                return_delay_us: 0,
+                ..Profile::default()
+            }
+            .return_delay(),
+            Duration::ZERO
+        );
+    }
+}
