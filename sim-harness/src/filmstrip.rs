@@ -4,7 +4,7 @@
 //! robot seen from ahead, its left on the right). Each panel is centred on the torso and
 //! spans 0.5 m; a grey line is the floor, a tick under each side view marks x = 0 (the
 //! start). Links are their collision boxes, projected; legs are blue (right) and red (left).
-//! There is no text: the frame times are `every` apart starting at the first frame.
+//! There is no text: the frames are evenly spaced over the recording, first and last included.
 
 use std::path::Path;
 
@@ -112,13 +112,14 @@ pub fn draw(rec: &Recording, out: &Path, frames: usize) -> Result<(), FilmstripE
         let centre = f.poses.get(torso).copied().unwrap_or([0.0; 7]);
         for view in 0..2 {
             let area = &cells[view * frames + col];
-            // Side view: horizontal = world x; front view: horizontal = −world y (the
-            // robot's left appears on the right, as seen from ahead).
+            // Side view (from the robot's right): horizontal = world x. Front view (from
+            // ahead, looking along −x): horizontal = world y, so the robot's left is on the
+            // right of the picture.
             let h = |p: [f32; 3]| -> f64 {
                 if view == 0 {
                     f64::from(p[0] - centre[0])
                 } else {
-                    -f64::from(p[1] - centre[1])
+                    f64::from(p[1] - centre[1])
                 }
             };
             let mut chart = ChartBuilder::on(area)

@@ -512,3 +512,38 @@ mod tests {
         assert_eq!(s.update(0.0, 0.0, 0.01), 0.0);
     }
 }
+
+#[cfg(test)]
+mod props {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Whatever the registers, the duty stays within the torque limit, is zero within
+        /// the margin, odd in the error when both sides are configured alike, and grows
+        /// with the error.
+        #[test]
+        fn compliance_duty_is_bounded_odd_and_monotonic(
+            margin in 0u8..=255, slope in 0u8..=255, punch in 0u16..=2000,
+            limit in 0u16..=2000, e in 0i32..=1023,
+        ) {
+            let r = Ax12Registers {
+                cw_compliance_margin: margin, ccw_compliance_margin: margin,
+                cw_compliance_slope: slope, ccw_compliance_slope: slope,
+                punch_raw: punch, torque_limit_raw: limit,
+                ..Ax12Registers::default()
+            };
+            let cap = f32::from(limit.min(RAW_MAX)) / f32::from(RAW_MAX);
+            let d = r.compliance_duty(e);
+            prop_assert!((0.0..=cap + 1e-6).contains(&d));
+            prop_assert_eq!(r.compliance_duty(-e), -d);
+            if e <= i32::from(margin) { prop_assert_eq!(d, 0.0); }
+            prop_assert!(r.compliance_duty(e + 1) >= d);
+        }
+
+        #[test]
+        fn positions_round_trip_through_raw(raw in 0u16..=1023) {
+            prop_assert_eq!(rad_to_raw(raw_to_rad(raw)), raw);
+        }
+    }
+}

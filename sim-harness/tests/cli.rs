@@ -1,0 +1,172 @@
+//! The `sim-harness` binary: JSON output, exit codes, errors on bad files, record → filmstrip.
+
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_sim-harness"))
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("sim-harness-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+#[test]
+fn run_json_has_the_documented_fields() {
+    let out = bin()
+        .args(["run", "--standing", "--seconds", "0.5", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for k in [
+        "fitness",
+        "distance_m",
+        "speed_mps",
+        "survived_s",
+        "aborted",
+        "sim_steps",
+        "wall_s",
+    ] {
+        assert!(v.get(k).is_some(), "{k}");
+    }
+    assert!(v["aborted"].is_null());
+}
+
+#[test]
+fn bad_genome_files_are_clear_errors_with_exit_code_2() {
+    let missing = bin()
+        .args(["run", "--genome", "/nonexistent/g.json"])
+        .output()
+        .unwrap();
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("cannot read genome file"));
+
+    let junk = tmp("junk.bin");
+    std::fs::write(&junk, b"SO2G\x01\x00garbage").unwrap();
+    let out = bin().args(["run", "--genome"]).arg(&junk).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a genome file"));
+
+    let both = bin()
+        .args(["run", "--standing", "--marching"])
+        .output()
+        .unwrap();
+    assert_eq!(both.status.code(), Some(2));
+}
+
+#[test]
+fn a_json_genome_file_runs() {
+    let path = tmp("g.json");
+    std::fs::write(&path, sim_harness::gaits::marching().to_json()).unwrap();
+    let out = bin()
+        .args(["run", "--seconds", "0.3", "--json", "--genome"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn record_then_filmstrip_writes_a_png() {
+    let rec = tmp("rec.json");
+    let png = tmp("strip.png");
+    let out = bin()
+        .args([
+            "run",
+            "--marching",
+            "--seconds",
+            "1",
+            "--record-every",
+            "0.1",
+            "--record",
+        ])
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = sim_harness::Recording::from_json(&std::fs::read_to_string(&rec).unwrap()).unwrap();
+    // 1 s settle + 1 s run at 0.1 s, plus the first frame.
+    assert_eq!(r.frames.len(), 21);
+    assert_eq!(r.links.len(), 20);
+    let out = bin()
+        .args(["filmstrip", "--frames", "4", "--record"])
+        .arg(&rec)
+        .arg("--out")
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+
+    let bad = tmp("bad-rec.json");
+    std::fs::write(&bad, "{\"format\": \"something\"}").unwrap();
+    let out = bin()
+        .args(["filmstrip", "--record"])
+        .arg(&bad)
+        .arg("--out")
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn validate_gives_a_verdict_and_an_exit_code() {
+    let ok = bin()
+        .args([
+            "validate",
+            "--standing",
+            "--seeds",
+            "2",
+            "--seconds",
+            "1",
+            "--threads",
+            "1",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(
+        ok.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&ok.stdout).unwrap();
+    assert_eq!(v["robust"], true);
+    // Without power the robot folds: not robust.
+    let bad = bin()
+        .args([
+            "validate",
+            "--standing",
+            "--seeds",
+            "1",
+            "--seconds",
+            "3",
+            "--voltage",
+            "0",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&bad.stdout).contains("NOT ROBUST"));
+}
