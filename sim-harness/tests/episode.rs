@@ -152,3 +152,15 @@ fn metrics_serialise_with_the_documented_fields() {
     let back: Metrics = serde_json::from_value(v).unwrap();
     assert_eq!(back, m);
 }
+
+/// What `evolve` moves between rayon threads.
+#[test]
+fn api_types_are_send_and_sync() {
+    fn check<T: Send + Sync>() {}
+    check::<EpisodeConfig>();
+    check::<Metrics>();
+    check::<SimError>();
+    check::<Genome>();
+    check::<sim_harness::Episode>();
+    check::<sim_harness::RobotModel>();
+}

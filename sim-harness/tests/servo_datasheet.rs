@@ -181,3 +181,54 @@ fn torque_off_is_limp() {
     assert!(q > 60f32.to_radians(), "{}", q.to_degrees());
     assert_eq!(w.servo(0).unwrap().duty(), 0.0);
 }
+
+/// Moving Speed 200 = 22.2 rpm: a long move runs at that speed, not at 59 rpm.
+#[test]
+fn moving_speed_register_limits_the_speed() {
+    let mut w = rig_world(
+        VERTICAL,
+        Ax12Params::datasheet(12.0, 1f32.to_radians()),
+        &cfg(),
+    )
+    .unwrap();
+    w.set_pose(&[-2.0]);
+    {
+        let r = &mut w.servo_mut(0).unwrap().registers;
+        r.moving_speed_raw = 200;
+        r.goal_position_raw = 1000;
+    }
+    run(&mut w, 0.3);
+    let (q0, _) = w.joint_state(0);
+    run(&mut w, 0.5);
+    let (q1, _) = w.joint_state(0);
+    let v = (q1 - q0) / 0.5;
+    let expected = 200.0 * sim_harness::servo::SPEED_RAD_S_PER_UNIT;
+    eprintln!("moving speed 200: {v:.3} rad/s (register {expected:.3})");
+    assert!((v - expected).abs() / expected < 0.05);
+}
+
+/// Goals sent on the bus reach the servo after the bus latency, not before.
+#[test]
+fn goals_arrive_after_the_bus_latency() {
+    let c = SimConfig {
+        bus_latency_s: 0.05,
+        ..cfg()
+    };
+    let mut w = rig_world(VERTICAL, Ax12Params::datasheet(12.0, 0.0), &c).unwrap();
+    w.send_goals(&[(0, 0.5)]);
+    let steps = (0.05 / w.dt_s()).ceil() as usize;
+    for _ in 0..steps {
+        w.step();
+        assert_eq!(w.servo(0).unwrap().registers.goal_position_raw, 512);
+    }
+    w.step();
+    assert_eq!(
+        w.servo(0).unwrap().registers.goal_position_raw,
+        rad_to_raw(0.5)
+    );
+    // And the present-value registers follow the output.
+    run(&mut w, 1.0);
+    let s = w.servo(0).unwrap();
+    assert!((i32::from(s.present_position_raw()) - i32::from(rad_to_raw(0.5))).abs() <= 2);
+    assert!(s.present_speed_raw() & 0x3FF < 5);
+}
