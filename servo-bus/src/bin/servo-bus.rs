@@ -151,6 +151,21 @@ enum Command {
     },
     /// List the AX-12A control table.
     Registers,
+    /// Drive the servos from a genome: check, configure, ramp, walk, safe stop.
+    ///
+    /// Start-up, in order: every servo of the layout must answer, be an AX-12 and
+    /// read a healthy voltage and temperature; each is configured from the profile;
+    /// Moving Speed is set slow, goals are set to the present pose and torque goes on
+    /// (so nothing jumps); the goals ramp to the gait's first pose. Then one
+    /// SYNC_WRITE of all goals per net update on an absolute schedule, with
+    /// monitoring reads in the idle time. Any stop holds the pose for --hold-s, then
+    /// turns torque off.
+    ///
+    /// Examples:
+    ///   servo-bus --port /dev/ttyUSB0 play --genome walk.json --seconds 30 --csv log.csv
+    ///   servo-bus --port /tmp/ax play --genome walk.json --bus-rate-hz 50 --speedup 4
+    #[command(after_help = PLAY_EXIT_HELP)]
+    Play(PlayArgs),
     /// Emulate a bus of AX-12As on a pseudo-terminal until interrupted.
     ///
     /// Prints the pty's path on the first line of stdout. The servos listen at
@@ -187,6 +202,96 @@ enum Command {
     },
 }
 
+const PLAY_EXIT_HELP: &str = "\
+Exit status of play:
+  0    ran for --seconds, then stopped safely
+  130  stopped by Ctrl-C (safe stop done)
+  10   a servo reported an error bit (overload, overheating, voltage, ...)
+  11   a servo stopped answering
+  12   a servo's temperature or voltage left the profile's range
+  3    start-up: a servo does not answer
+  4    start-up: a servo reports error bits
+  5    the port could not be opened
+  8    the genome cannot be read or was evolved for another layout or backend
+  9    start-up: not an AX-12, voltage or temperature out of range, wheel mode, ...
+  2    bad command line or profile
+  1    link failure (torque off was still tried) or anything else
+
+All durations and rates are robot time: with --speedup F the schedule runs F
+times faster than the wall clock, for a simulation that runs F times faster
+(tell it the same factor).";
+
+#[derive(Args, Debug)]
+struct PlayArgs {
+    /// Genome file, JSON or binary (from evolve).
+    #[arg(long, value_name = "FILE")]
+    genome: std::path::PathBuf,
+    /// Run the gait for this many seconds, then stop safely (default: until Ctrl-C).
+    #[arg(long)]
+    seconds: Option<f32>,
+    /// Goal updates per second: a whole multiple of the genome's net update rate
+    /// (default: the net rate itself). Between net updates the goals are linearly
+    /// interpolated.
+    #[arg(long = "bus-rate-hz", visible_alias = "rate-hz", value_name = "HZ")]
+    bus_rate_hz: Option<f32>,
+    /// Run the schedule F times faster than real time, for a simulated robot
+    /// that runs F times faster (it must use the same factor). 1 for real servos.
+    #[arg(long, default_value_t = 1.0, value_name = "F")]
+    speedup: f32,
+    /// Monitoring sweeps (each servo read once) per second, fitted into the idle
+    /// time between goal writes.
+    #[arg(long, default_value_t = 5.0, value_name = "HZ")]
+    monitor_hz: f32,
+    /// Log every monitoring read to this CSV file (written to FILE.part, renamed
+    /// at the end).
+    #[arg(long, value_name = "FILE")]
+    csv: Option<std::path::PathBuf>,
+    /// Servo profile, TOML: return_delay_us, compliance_margin, compliance_slope,
+    /// punch, torque_limit, moving_speed, ramp_speed_rad_s, min_ramp_s,
+    /// min_voltage_v, max_voltage_v, max_temperature_c. Flags below override it.
+    #[arg(long, value_name = "FILE")]
+    profile: Option<std::path::PathBuf>,
+    /// Override the profile's Return Delay Time, µs.
+    #[arg(long)]
+    return_delay: Option<u16>,
+    /// Override the profile's compliance margin (both directions).
+    #[arg(long)]
+    compliance_margin: Option<u8>,
+    /// Override the profile's compliance slope (both directions).
+    #[arg(long)]
+    compliance_slope: Option<u8>,
+    /// Override the profile's punch.
+    #[arg(long)]
+    punch: Option<u16>,
+    /// Override the profile's torque limit, 0-1023.
+    #[arg(long)]
+    torque_limit: Option<u16>,
+    /// Override the profile's ramp speed, rad/s.
+    #[arg(long)]
+    ramp_speed: Option<f32>,
+    /// Override the profile's highest healthy temperature, °C.
+    #[arg(long)]
+    max_temperature: Option<u8>,
+    /// Override the profile's lowest healthy voltage, V.
+    #[arg(long)]
+    min_voltage: Option<f32>,
+    /// Override the profile's highest healthy voltage, V.
+    #[arg(long)]
+    max_voltage: Option<f32>,
+    /// Hold the last pose this long before torque off, seconds.
+    #[arg(long, default_value_t = 1.0)]
+    hold_s: f32,
+    /// Hold the first pose this long after the ramp, seconds.
+    #[arg(long, default_value_t = 0.5)]
+    settle_s: f32,
+    /// Unanswered reads in a row after which a servo counts as gone.
+    #[arg(long, default_value_t = 3)]
+    max_missed: u8,
+    /// Print the profile that would be used, as TOML, and exit.
+    #[arg(long)]
+    print_profile: bool,
+}
+
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum OnOff {
     On,
@@ -194,8 +299,9 @@ enum OnOff {
 }
 
 /// An error with the exit status it maps to.
-struct Failure {
+pub(crate) struct Failure {
     code: u8,
+    /// Empty when the command has already said why.
     message: String,
 }
 
@@ -205,6 +311,11 @@ impl Failure {
             code,
             message: message.into(),
         }
+    }
+
+    /// An exit status whose reason is already printed.
+    fn quiet(code: u8) -> Failure {
+        Failure::new(code, String::new())
     }
 }
 
@@ -241,6 +352,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(&cli) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(f) if f.message.is_empty() => ExitCode::from(f.code),
         Err(f) => {
             if cli.json {
                 println!("{}", json!({ "error": f.message, "exit": f.code }));
@@ -435,6 +547,7 @@ fn run(cli: &Cli) -> Result<(), Failure> {
             list_registers(cli.json);
             Ok(())
         }
+        Command::Play(args) => play::run(cli, args),
         Command::Emulate {
             ids,
             link,
@@ -464,6 +577,9 @@ fn run(cli: &Cli) -> Result<(), Failure> {
         }
     }
 }
+
+#[path = "servo-bus/play.rs"]
+mod play;
 
 fn print_out(json: bool, value: serde_json::Value, text: String) {
     if json {

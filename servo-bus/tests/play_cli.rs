@@ -1,0 +1,257 @@
+//! `servo-bus play` end to end against `servo-bus emulate` over a real pty.
+//! Every child process wait is bounded; no assertion depends on wall-clock timing.
+
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::mpsc;
+use std::thread;
+use std::time::{Duration, Instant};
+
+use controller::{BIOLOID_19, BioloidController, Genome};
+use servo_bus::PositionTicks;
+use servo_bus::startup::GoalLimits;
+
+const BIN: &str = env!("CARGO_BIN_EXE_servo-bus");
+const LIMIT: Duration = Duration::from_secs(60);
+const GOLDEN: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../controller/tests/golden/genome.json"
+);
+
+/// A running `servo-bus emulate`, killed on drop.
+struct Emulate {
+    child: Child,
+    path: String,
+}
+
+impl Emulate {
+    fn start(args: &[&str]) -> Emulate {
+        let mut child = Command::new(BIN)
+            .arg("emulate")
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let stdout = child.stdout.take().unwrap();
+        let (tx, rx) = mpsc::channel();
+        thread::spawn(move || {
+            let mut line = String::new();
+            let _ = BufReader::new(stdout).read_line(&mut line);
+            let _ = tx.send(line);
+        });
+        let line = rx
+            .recv_timeout(LIMIT)
+            .expect("emulate printed its pty path");
+        let path = line.trim().to_owned();
+        assert!(path.starts_with("/dev/"), "{path:?}");
+        Emulate { child, path }
+    }
+}
+
+impl Drop for Emulate {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn spawn(port: &str, args: &[&str]) -> Child {
+    Command::new(BIN)
+        .args(["--port", port, "--timeout-ms", "150"])
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits for the child, killing it if it runs past `LIMIT`.
+fn finish(mut child: Child, what: &str) -> Output {
+    let start = Instant::now();
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            return child.wait_with_output().unwrap();
+        }
+        if start.elapsed() > LIMIT {
+            let _ = child.kill();
+            panic!("servo-bus {what} hung");
+        }
+        thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn cli(port: &str, args: &[&str]) -> Output {
+    finish(spawn(port, args), &format!("{args:?}"))
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("servo-bus-play-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn read(port: &str, id: u8, register: &str) -> u64 {
+    let out = cli(port, &["--json", "read", &id.to_string(), register]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+    v["value"].as_u64().unwrap()
+}
+
+#[test]
+fn plays_the_golden_genome_then_leaves_the_last_goals_and_torque_off() {
+    let emu = Emulate::start(&["--ids", "1-19"]);
+    let csv = scratch("log.csv");
+    let csv_arg = csv.to_str().unwrap();
+    let out = cli(
+        &emu.path,
+        &[
+            "--json",
+            "play",
+            "--genome",
+            GOLDEN,
+            "--seconds",
+            "1",
+            "--speedup",
+            "2",
+            "--hold-s",
+            "0.2",
+            "--monitor-hz",
+            "10",
+            "--csv",
+            csv_arg,
+        ],
+    );
+    assert!(out.status.success(), "{}\n{}", stdout(&out), stderr(&out));
+    let v: serde_json::Value = serde_json::from_str(stdout(&out).trim()).unwrap();
+    assert_eq!(v["reason"], "finished");
+    assert_eq!(v["exit"], 0);
+    assert_eq!(v["net_updates"], 10);
+    assert_eq!(v["goal_writes"], 11);
+    assert_eq!(v["timing"]["slots"], 11);
+    for key in ["p50_us", "p99_us", "max_us"] {
+        assert!(v["timing"][key].is_u64(), "{key}");
+    }
+
+    // The last goals on the servos are net update 10's targets, converted
+    // independently of the player.
+    let genome = Genome::from_file_bytes(&std::fs::read(GOLDEN).unwrap()).unwrap();
+    let mut c = BioloidController::new(&genome, &BIOLOID_19).unwrap();
+    for _ in 0..10 {
+        c.step();
+    }
+    for (joint, &t) in BIOLOID_19.joints.iter().zip(c.targets()) {
+        let id = servo_bus::Id::servo(joint.servo_id).unwrap();
+        let limits = GoalLimits::from_radians(id, joint.min_rad, joint.max_rad).unwrap();
+        let nearest = PositionTicks::from_radians(t).unwrap();
+        let expected = limits.clamp(nearest).0;
+        assert_eq!(
+            read(&emu.path, joint.servo_id, "goal_position"),
+            u64::from(expected),
+            "{}",
+            joint.name
+        );
+        assert_eq!(read(&emu.path, joint.servo_id, "torque_enable"), 0);
+    }
+    // The profile was applied: 100 µs return delay, written once.
+    assert_eq!(read(&emu.path, 3, "return_delay_time"), 50);
+
+    let log = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = log.lines();
+    assert_eq!(lines.next(), Some(servo_bus::play::Sample::CSV_HEADER));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert!(rows.len() >= 19, "{} rows", rows.len());
+    assert!(rows.iter().all(|r| r.len() == 11));
+    for id in 1..=19 {
+        assert!(
+            rows.iter().any(|r| r[2] == id.to_string()),
+            "servo {id} never read"
+        );
+    }
+    assert!(!scratch("log.csv.part").exists());
+}
+
+#[test]
+fn start_up_failures_have_their_exit_codes() {
+    let emu = Emulate::start(&["--ids", "1-19", "--silent", "19"]);
+    let out = cli(&emu.path, &["play", "--genome", GOLDEN, "--seconds", "1"]);
+    assert_eq!(out.status.code(), Some(3), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("servo 19 does not answer"),
+        "{}",
+        stderr(&out)
+    );
+    assert_eq!(read(&emu.path, 1, "torque_enable"), 0, "nothing was moved");
+
+    // A genome for another layout: refused before the port is opened.
+    let mut other = BIOLOID_19;
+    other.joints[0].max_rad = 2.0;
+    let genome = Genome::standing();
+    let moved = Genome::new(*genome.genes(), other.fingerprint(), genome.backend(), 10.0).unwrap();
+    let file = scratch("other.json");
+    std::fs::write(&file, moved.to_json()).unwrap();
+    let out = cli(
+        "/dev/null-no-such-port",
+        &["play", "--genome", file.to_str().unwrap()],
+    );
+    assert_eq!(out.status.code(), Some(8), "{}", stderr(&out));
+    assert!(stderr(&out).contains("layout"), "{}", stderr(&out));
+
+    let out = cli(&emu.path, &["play", "--genome", GOLDEN, "--punch", "3"]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(stderr(&out).contains("punch"), "{}", stderr(&out));
+
+    let profile = scratch("bad.toml");
+    std::fs::write(&profile, "compliance_slop = 64\n").unwrap();
+    let out = cli(
+        &emu.path,
+        &[
+            "play",
+            "--genome",
+            GOLDEN,
+            "--profile",
+            profile.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(stderr(&out).contains("compliance_slop"), "{}", stderr(&out));
+}
+
+#[test]
+fn ctrl_c_stops_safely_with_exit_130() {
+    let emu = Emulate::start(&["--ids", "1-19"]);
+    let mut child = spawn(&emu.path, &["play", "--genome", GOLDEN, "--hold-s", "0.1"]);
+    let pid = child.id().to_string();
+    let pipe = child.stderr.take().unwrap();
+    let (tx, rx) = mpsc::channel();
+    let reader = thread::spawn(move || {
+        let mut all = String::new();
+        for line in BufReader::new(pipe).lines().map_while(Result::ok) {
+            if line.starts_with("running") {
+                let _ = tx.send(());
+            }
+            all.push_str(&line);
+            all.push('\n');
+        }
+        all
+    });
+    rx.recv_timeout(LIMIT).expect("play reached the gait");
+    let sent = Command::new("kill").args(["-INT", &pid]).status().unwrap();
+    assert!(sent.success());
+    let out = finish(child, "play");
+    let text = reader.join().unwrap();
+    assert_eq!(out.status.code(), Some(130), "{text}");
+    assert!(text.contains("stopping (interrupted)"), "{text}");
+    for id in [1, 10, 19] {
+        assert_eq!(read(&emu.path, id, "torque_enable"), 0);
+    }
+}
