@@ -1,0 +1,268 @@
+//! CMA-ES, ask/tell, with IPOP restarts and serialisable state.
+//!
+//! Written here because no Rust crate offers ask/tell with a state that can be
+//! checkpointed: `cmaes` 0.2 samples and evaluates inside `next()` and has no serde, and
+//! `haru_cmaes` has ask/tell but no serde state (`shared/reference/evolution-and-scaling.md`
+//! §3). It follows Hansen's `purecma` and "The CMA Evolution Strategy: A Tutorial"
+//! (arXiv:1604.00772, Table 1 for the default parameters); the linear algebra is nalgebra.
+//!
+//! The strategy maximises: `tell` takes fitness values where larger is better.
+
+use nalgebra::{DMatrix, DVector, SymmetricEigen};
+use rand_core::Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+/// The strategy parameters that depend only on n and λ (tutorial, Table 1).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+struct Params {
+    lambda: usize,
+    mu: usize,
+    weights: Vec<f64>,
+    mueff: f64,
+    cc: f64,
+    cs: f64,
+    c1: f64,
+    cmu: f64,
+    damps: f64,
+    chi_n: f64,
+}
+
+impl Params {
+    fn new(n: usize, lambda: usize) -> Params {
+        let nf = n as f64;
+        let mu = lambda / 2;
+        let raw: Vec<f64> = (1..=mu)
+            .map(|i| ((lambda as f64 + 1.0) / 2.0).ln() - (i as f64).ln())
+            .collect();
+        let sum: f64 = raw.iter().sum();
+        let weights: Vec<f64> = raw.iter().map(|w| w / sum).collect();
+        let mueff = 1.0 / weights.iter().map(|w| w * w).sum::<f64>();
+        let cc = (4.0 + mueff / nf) / (nf + 4.0 + 2.0 * mueff / nf);
+        let cs = (mueff + 2.0) / (nf + mueff + 5.0);
+        let c1 = 2.0 / ((nf + 1.3).powi(2) + mueff);
+        let cmu = (1.0 - c1).min(2.0 * (mueff - 2.0 + 1.0 / mueff) / ((nf + 2.0).powi(2) + mueff));
+        let damps = 1.0 + 2.0 * (((mueff - 1.0) / (nf + 1.0)).sqrt() - 1.0).max(0.0) + cs;
+        let chi_n = nf.sqrt() * (1.0 - 1.0 / (4.0 * nf) + 1.0 / (21.0 * nf * nf));
+        Params {
+            lambda,
+            mu,
+            weights,
+            mueff,
+            cc,
+            cs,
+            c1,
+            cmu,
+            damps,
+            chi_n,
+        }
+    }
+}
+
+/// Settings of a CMA-ES instance.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct CmaesSettings {
+    /// The initial mean.
+    pub mean0: Vec<f64>,
+    /// Per-coordinate initial standard deviation, relative (C0 = diag(scale²)).
+    pub scale0: Vec<f64>,
+    /// Initial step size.
+    pub sigma0: f64,
+    /// Initial population size λ.
+    pub lambda0: usize,
+    /// IPOP restarts allowed.
+    pub max_restarts: u32,
+    /// Restart when σ·max(D) falls below this.
+    pub tol_x: f64,
+    /// Restart after this many generations without improvement.
+    pub stagnation_generations: u64,
+}
+
+/// The full state of a CMA-ES run: enough to resume it exactly.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Cmaes {
+    settings: CmaesSettings,
+    params: Params,
+    mean: DVector<f64>,
+    sigma: f64,
+    c: DMatrix<f64>,
+    b: DMatrix<f64>,
+    d: DVector<f64>,
+    pc: DVector<f64>,
+    ps: DVector<f64>,
+    /// Generations since the current (re)start.
+    generation: u64,
+    restarts: u32,
+    best_since_restart: f64,
+    last_improvement: u64,
+    /// The candidates handed out by the last `ask`, awaiting `tell`.
+    pending: Vec<DVector<f64>>,
+}
+
+impl Cmaes {
+    /// A new instance.
+    ///
+    /// # Panics
+    /// If `mean0` and `scale0` differ in length or `lambda0 < 4`; callers validate the
+    /// configuration first.
+    pub fn new(settings: CmaesSettings) -> Cmaes {
+        assert_eq!(settings.mean0.len(), settings.scale0.len());
+        assert!(settings.lambda0 >= 4);
+        let lambda = settings.lambda0;
+        let mut c = Cmaes {
+            params: Params::new(settings.mean0.len(), lambda),
+            mean: DVector::zeros(0),
+            sigma: 0.0,
+            c: DMatrix::zeros(0, 0),
+            b: DMatrix::zeros(0, 0),
+            d: DVector::zeros(0),
+            pc: DVector::zeros(0),
+            ps: DVector::zeros(0),
+            generation: 0,
+            restarts: 0,
+            best_since_restart: f64::NEG_INFINITY,
+            last_improvement: 0,
+            pending: Vec::new(),
+            settings,
+        };
+        c.restart_with(lambda);
+        c
+    }
+
+    fn restart_with(&mut self, lambda: usize) {
+        let n = self.settings.mean0.len();
+        self.params = Params::new(n, lambda);
+        self.mean = DVector::from_vec(self.settings.mean0.clone());
+        self.sigma = self.settings.sigma0;
+        let s = DVector::from_vec(self.settings.scale0.clone());
+        self.c = DMatrix::from_diagonal(&s.component_mul(&s));
+        self.b = DMatrix::identity(n, n);
+        self.d = s;
+        self.pc = DVector::zeros(n);
+        self.ps = DVector::zeros(n);
+        self.generation = 0;
+        self.best_since_restart = f64::NEG_INFINITY;
+        self.last_improvement = 0;
+        self.pending.clear();
+    }
+
+    /// Population size of the current (re)start.
+    pub fn lambda(&self) -> usize {
+        self.params.lambda
+    }
+
+    /// The global step size σ times the largest axis of the distribution.
+    pub fn step_size(&self) -> f64 {
+        self.sigma * self.d.max()
+    }
+
+    /// Restarts so far.
+    pub fn restarts(&self) -> u32 {
+        self.restarts
+    }
+
+    /// The current mean.
+    pub fn mean(&self) -> &[f64] {
+        self.mean.as_slice()
+    }
+
+    /// Samples λ candidates: x = m + σ·B·(D ∘ z), z ~ N(0, I).
+    pub fn ask<R: Rng + ?Sized>(&mut self, rng: &mut R) -> Vec<Vec<f64>> {
+        let n = self.mean.len();
+        self.pending = (0..self.params.lambda)
+            .map(|_| {
+                let z = DVector::from_fn(n, |_, _| StandardNormal.sample(rng));
+                let y = &self.b * z.component_mul(&self.d);
+                &self.mean + y * self.sigma
+            })
+            .collect();
+        self.pending.iter().map(|x| x.as_slice().to_vec()).collect()
+    }
+
+    /// Takes the fitness of the candidates of the last `ask` (larger is better) and
+    /// updates the distribution; restarts it (IPOP: doubled λ) when it has converged or
+    /// stagnated. Returns true when it restarted.
+    ///
+    /// # Panics
+    /// If `fitness.len()` is not the λ of the last `ask`.
+    pub fn tell(&mut self, fitness: &[f64]) -> bool {
+        assert_eq!(
+            fitness.len(),
+            self.pending.len(),
+            "tell needs one fitness per candidate"
+        );
+        let p = self.params.clone();
+        let n = self.mean.len() as f64;
+        // Best first; NaN counts as worst; ties keep the ask order, so it is deterministic.
+        let mut order: Vec<usize> = (0..fitness.len()).collect();
+        let key = |i: usize| {
+            if fitness[i].is_nan() {
+                f64::NEG_INFINITY
+            } else {
+                fitness[i]
+            }
+        };
+        order.sort_by(|&a, &b| key(b).total_cmp(&key(a)));
+
+        let old = self.mean.clone();
+        let ys: Vec<DVector<f64>> = order[..p.mu]
+            .iter()
+            .map(|&i| (&self.pending[i] - &old) / self.sigma)
+            .collect();
+        let mut yw = DVector::zeros(old.len());
+        for (w, y) in p.weights.iter().zip(&ys) {
+            yw += y * *w;
+        }
+        self.mean = &old + &yw * self.sigma;
+
+        // C^{-1/2} = B D^{-1} B^T
+        let dinv = self.d.map(|x| 1.0 / x);
+        let c_inv_sqrt_yw = &self.b * dinv.component_mul(&(self.b.transpose() * &yw));
+        self.ps = &self.ps * (1.0 - p.cs) + c_inv_sqrt_yw * (p.cs * (2.0 - p.cs) * p.mueff).sqrt();
+        let g = (self.generation + 1) as f64;
+        let ps_norm = self.ps.norm();
+        let hsig =
+            ps_norm / (1.0 - (1.0 - p.cs).powf(2.0 * g)).sqrt() / p.chi_n < 1.4 + 2.0 / (n + 1.0);
+        let hs = if hsig { 1.0 } else { 0.0 };
+        self.pc = &self.pc * (1.0 - p.cc) + &yw * (hs * (p.cc * (2.0 - p.cc) * p.mueff).sqrt());
+
+        let mut rank_mu = DMatrix::zeros(old.len(), old.len());
+        for (w, y) in p.weights.iter().zip(&ys) {
+            rank_mu += y * y.transpose() * *w;
+        }
+        let c1a = p.c1 * (1.0 - (1.0 - hs) * p.cc * (2.0 - p.cc));
+        self.c =
+            &self.c * (1.0 - c1a - p.cmu) + &self.pc * self.pc.transpose() * p.c1 + rank_mu * p.cmu;
+        self.sigma *= ((p.cs / p.damps) * (ps_norm / p.chi_n - 1.0))
+            .min(1.0)
+            .exp();
+
+        // Symmetrise against rounding, then C = B diag(D²) B^T.
+        let sym = (&self.c + self.c.transpose()) * 0.5;
+        self.c = sym;
+        let eig = SymmetricEigen::new(self.c.clone());
+        self.b = eig.eigenvectors;
+        self.d = eig.eigenvalues.map(|e| e.max(1e-300).sqrt());
+        self.generation += 1;
+
+        let best = key(order[0]);
+        if best > self.best_since_restart {
+            self.best_since_restart = best;
+            self.last_improvement = self.generation;
+        }
+        self.pending.clear();
+
+        let converged = self.step_size() < self.settings.tol_x;
+        let stagnated =
+            self.generation - self.last_improvement >= self.settings.stagnation_generations;
+        let cond = self.d.max() / self.d.min();
+        let ill = !cond.is_finite() || cond > 1e7 || !self.sigma.is_finite();
+        if (converged || stagnated || ill) && self.restarts < self.settings.max_restarts {
+            self.restarts += 1;
+            let lambda = self.params.lambda * 2;
+            self.restart_with(lambda);
+            return true;
+        }
+        false
+    }
+}

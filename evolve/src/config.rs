@@ -1,0 +1,481 @@
+//! The run configuration: every knob, in one TOML file with documented defaults.
+//!
+//! `evolve --print-default-config` prints the defaults with their documentation.
+//! Unknown keys are errors that name the key (serde's `deny_unknown_fields`), and so are
+//! out-of-range values ([`Config::validate`]).
+
+use serde::{Deserialize, Serialize};
+
+/// Which search strategy to run.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum StrategyKind {
+    /// CMA-ES with IPOP restarts.
+    Cmaes,
+    /// A generational GA: tournament selection, elitism, crossover, self-adaptive
+    /// Gaussian mutation.
+    Ga,
+}
+
+/// What is being optimised.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum ProblemKind {
+    /// Walking distance of the simulated Bioloid (the real thing).
+    Walk,
+    /// −Σx² over the 34 genes: a test function.
+    Sphere,
+    /// −Rosenbrock over the 34 genes: a test function.
+    Rosenbrock,
+}
+
+/// How the K episodes of one genome combine into its fitness.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Aggregate {
+    /// The mean over the K noise seeds.
+    Mean,
+    /// The worst of the K noise seeds (robust, pessimistic).
+    Min,
+}
+
+/// Environmental noise level of the walking episodes: sim-harness's own levels,
+/// `"none"`, `"paper"` or `"strong"`.
+pub use sim_harness::NoiseLevel as Noise;
+
+/// The whole configuration.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// The run.
+    pub run: RunConfig,
+    /// The search.
+    pub search: SearchConfig,
+    /// The GA's parameters (used with `search.strategy = "ga"`).
+    pub ga: GaConfig,
+    /// CMA-ES's parameters (used with `search.strategy = "cmaes"`).
+    pub cmaes: CmaesConfig,
+    /// How a genome is scored.
+    pub fitness: FitnessConfig,
+    /// The robustness check of the best genome at the end.
+    pub validate: ValidateConfig,
+}
+
+/// `[run]`
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// The master seed. Every random number of the run derives from it.
+    pub seed: u64,
+    /// Generations to run.
+    pub generations: u64,
+    /// Stop early after this many evaluated episodes (0 = no limit).
+    pub max_evaluations: u64,
+    /// Worker threads for the local evaluator (0 = one per core). Results do not depend
+    /// on it.
+    pub threads: usize,
+}
+
+/// `[search]`
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SearchConfig {
+    /// `"cmaes"` or `"ga"`.
+    pub strategy: StrategyKind,
+    /// Genomes per generation (for CMA-ES: the initial λ; IPOP doubles it on restarts).
+    pub population: usize,
+    /// `"walk"` (the robot), or the test functions `"sphere"` and `"rosenbrock"`.
+    pub problem: ProblemKind,
+}
+
+/// `[ga]`
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct GaConfig {
+    /// Tournament size for parent selection.
+    pub tournament: usize,
+    /// The best this many genomes pass unchanged to the next generation.
+    pub elitism: usize,
+    /// Probability that a child is made by uniform crossover of two parents.
+    pub crossover_rate: f64,
+    /// Initial mutation step size (standard deviation of the Gaussian, per gene).
+    pub mutation_sigma: f64,
+    /// Self-adaptive step size: each genome carries its own σ, mutated log-normally.
+    /// When false, σ follows `mutation_sigma · mutation_decay^generation`.
+    pub self_adaptive: bool,
+    /// Per-generation factor of the scheduled step size (used when not self-adaptive).
+    pub mutation_decay: f64,
+    /// Lower bound of the step size.
+    pub min_sigma: f64,
+}
+
+/// `[cmaes]`
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct CmaesConfig {
+    /// Initial global step size σ0.
+    pub sigma0: f64,
+    /// Relative initial spread of the four oscillator weights against the neuron genes
+    /// (the oscillator already oscillates at the start; it needs smaller steps).
+    pub oscillator_scale: f64,
+    /// IPOP restarts allowed (each doubles the population).
+    pub max_restarts: u32,
+    /// Restart when σ·max(√diag C) falls below this.
+    pub tol_x: f64,
+    /// Restart after this many generations without improvement of the best fitness.
+    pub stagnation_generations: u64,
+}
+
+/// `[fitness]`
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct FitnessConfig {
+    /// Noise seeds (episodes) per genome.
+    pub seeds_per_genome: usize,
+    /// `"mean"` or `"min"` over those episodes.
+    pub aggregate: Aggregate,
+    /// Episode length in the first generation, simulated seconds.
+    pub episode_start_s: f64,
+    /// Episode length from `episode_ramp_generations` on, simulated seconds.
+    pub episode_end_s: f64,
+    /// Generations over which the episode length grows linearly from start to end.
+    pub episode_ramp_generations: u64,
+    /// Environmental noise.
+    pub noise: Noise,
+    /// Gear backlash of every servo, degrees (the full dead band).
+    pub backlash_deg: f64,
+}
+
+/// `[validate]`
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ValidateConfig {
+    /// Validate the best genome at the end of the run.
+    pub enabled: bool,
+    /// Noise seeds.
+    pub seeds: usize,
+    /// Simulated seconds per seed (the paper's criterion: 120 s without falling).
+    pub seconds: f64,
+    /// Noise level of the validation.
+    pub noise: Noise,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig {
+            seed: 1,
+            generations: 60,
+            max_evaluations: 0,
+            threads: 0,
+        }
+    }
+}
+
+impl Default for SearchConfig {
+    fn default() -> Self {
+        SearchConfig {
+            strategy: StrategyKind::Cmaes,
+            population: 16,
+            problem: ProblemKind::Walk,
+        }
+    }
+}
+
+impl Default for GaConfig {
+    fn default() -> Self {
+        GaConfig {
+            tournament: 3,
+            elitism: 2,
+            crossover_rate: 0.5,
+            mutation_sigma: 0.1,
+            self_adaptive: true,
+            mutation_decay: 0.98,
+            min_sigma: 1e-6,
+        }
+    }
+}
+
+impl Default for CmaesConfig {
+    fn default() -> Self {
+        CmaesConfig {
+            sigma0: 0.3,
+            oscillator_scale: 0.1,
+            max_restarts: 4,
+            tol_x: 1e-9,
+            stagnation_generations: 40,
+        }
+    }
+}
+
+impl Default for FitnessConfig {
+    fn default() -> Self {
+        FitnessConfig {
+            seeds_per_genome: 1,
+            aggregate: Aggregate::Mean,
+            episode_start_s: 10.0,
+            episode_end_s: 20.0,
+            episode_ramp_generations: 30,
+            noise: Noise::Paper,
+            backlash_deg: 1.0,
+        }
+    }
+}
+
+impl Default for ValidateConfig {
+    fn default() -> Self {
+        ValidateConfig {
+            enabled: true,
+            seeds: 4,
+            seconds: 120.0,
+            noise: Noise::Paper,
+        }
+    }
+}
+
+/// A configuration that cannot be used, naming the key.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ConfigError {
+    /// Not TOML, an unknown key, or a value of the wrong type (the message names it).
+    Parse(String),
+    /// A value outside its range.
+    Range {
+        /// The key, e.g. `search.population`.
+        key: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl std::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ConfigError::Parse(m) => write!(f, "config: {m}"),
+            ConfigError::Range { key, message } => write!(f, "config: {key}: {message}"),
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+fn range(key: &'static str, message: String) -> ConfigError {
+    ConfigError::Range { key, message }
+}
+
+fn check_f64(key: &'static str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
+    if !v.is_finite() || v < lo || v > hi {
+        return Err(range(
+            key,
+            format!("must be a finite number in [{lo}, {hi}], got {v}"),
+        ));
+    }
+    Ok(())
+}
+
+fn check_int<T: PartialOrd + std::fmt::Display + Copy>(
+    key: &'static str,
+    v: T,
+    lo: T,
+    hi: T,
+) -> Result<(), ConfigError> {
+    if v < lo || v > hi {
+        return Err(range(key, format!("must be in [{lo}, {hi}], got {v}")));
+    }
+    Ok(())
+}
+
+impl Config {
+    /// Parses TOML text (missing keys take their defaults) and validates it.
+    pub fn from_toml(text: &str) -> Result<Config, ConfigError> {
+        let c: Config = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// The configuration as TOML.
+    pub fn to_toml(&self) -> String {
+        // Plain structs of numbers, strings and booleans always serialise.
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// Checks every value's range; the error names the key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_int("run.generations", self.run.generations, 1, 1_000_000)?;
+        check_int("run.threads", self.run.threads, 0, 1024)?;
+        check_int("search.population", self.search.population, 4, 100_000)?;
+        check_int(
+            "ga.tournament",
+            self.ga.tournament,
+            1,
+            self.search.population,
+        )?;
+        check_int("ga.elitism", self.ga.elitism, 0, self.search.population - 1)?;
+        check_f64("ga.crossover_rate", self.ga.crossover_rate, 0.0, 1.0)?;
+        check_f64("ga.mutation_sigma", self.ga.mutation_sigma, 1e-12, 100.0)?;
+        check_f64("ga.mutation_decay", self.ga.mutation_decay, 1e-3, 1.0)?;
+        check_f64("ga.min_sigma", self.ga.min_sigma, 0.0, 100.0)?;
+        check_f64("cmaes.sigma0", self.cmaes.sigma0, 1e-12, 100.0)?;
+        check_f64(
+            "cmaes.oscillator_scale",
+            self.cmaes.oscillator_scale,
+            1e-6,
+            100.0,
+        )?;
+        check_int("cmaes.max_restarts", self.cmaes.max_restarts, 0, 20)?;
+        check_f64("cmaes.tol_x", self.cmaes.tol_x, 0.0, 1.0)?;
+        check_int(
+            "cmaes.stagnation_generations",
+            self.cmaes.stagnation_generations,
+            1,
+            u64::MAX,
+        )?;
+        check_int(
+            "fitness.seeds_per_genome",
+            self.fitness.seeds_per_genome,
+            1,
+            1000,
+        )?;
+        check_f64(
+            "fitness.episode_start_s",
+            self.fitness.episode_start_s,
+            0.1,
+            3600.0,
+        )?;
+        check_f64(
+            "fitness.episode_end_s",
+            self.fitness.episode_end_s,
+            0.1,
+            3600.0,
+        )?;
+        check_f64("fitness.backlash_deg", self.fitness.backlash_deg, 0.0, 20.0)?;
+        check_int("validate.seeds", self.validate.seeds, 1, 1000)?;
+        check_f64("validate.seconds", self.validate.seconds, 0.1, 36_000.0)?;
+        Ok(())
+    }
+
+    /// The episode length in `generation`: linear from `episode_start_s` to
+    /// `episode_end_s` over `episode_ramp_generations`.
+    pub fn episode_seconds(&self, generation: u64) -> f64 {
+        let f = &self.fitness;
+        if f.episode_ramp_generations == 0 || generation >= f.episode_ramp_generations {
+            return f.episode_end_s;
+        }
+        let t = generation as f64 / f.episode_ramp_generations as f64;
+        f.episode_start_s + (f.episode_end_s - f.episode_start_s) * t
+    }
+
+    /// The default configuration as TOML, with every key documented.
+    pub fn documented_default() -> String {
+        DEFAULT_CONFIG_DOC.to_owned()
+    }
+}
+
+/// The default configuration, commented. A test checks it parses to `Config::default()`.
+const DEFAULT_CONFIG_DOC: &str = r#"# evolve configuration. Every key is optional: a missing key takes the value shown.
+
+[run]
+seed = 1               # master seed; every random number derives from it
+generations = 60       # generations to run
+max_evaluations = 0    # stop after this many episodes (0 = no limit)
+threads = 0            # local evaluator threads (0 = one per core); results do not depend on it
+
+[search]
+strategy = "cmaes"     # "cmaes" (CMA-ES with IPOP restarts) or "ga"
+population = 16        # genomes per generation (CMA-ES: initial lambda)
+problem = "walk"       # "walk" (the simulated Bioloid), or test functions "sphere", "rosenbrock"
+
+[ga]
+tournament = 3         # tournament size
+elitism = 2            # best genomes copied unchanged
+crossover_rate = 0.5   # probability of uniform crossover
+mutation_sigma = 0.1   # initial Gaussian mutation step per gene
+self_adaptive = true   # each genome carries its own step, mutated log-normally
+mutation_decay = 0.98  # scheduled step factor per generation (when not self-adaptive)
+min_sigma = 1e-6       # lower bound of the step
+
+[cmaes]
+sigma0 = 0.3                 # initial step size
+oscillator_scale = 0.1       # initial spread of the 4 oscillator weights relative to the rest
+max_restarts = 4             # IPOP restarts (each doubles the population)
+tol_x = 1e-9                 # restart when the search distribution is this narrow
+stagnation_generations = 40  # restart after this many generations without improvement
+
+[fitness]
+seeds_per_genome = 1         # noise seeds (episodes) per genome
+aggregate = "mean"           # "mean" or "min" over those episodes
+episode_start_s = 10.0       # episode length in generation 0, simulated seconds
+episode_end_s = 20.0         # episode length after the ramp
+episode_ramp_generations = 30
+noise = "paper"              # "none", "paper" or "strong"
+backlash_deg = 1.0           # gear backlash of every servo, degrees
+
+[validate]
+enabled = true               # robustness check of the best genome at the end
+seeds = 4                    # noise seeds
+seconds = 120.0              # per seed; the paper's criterion is 120 s without falling
+noise = "paper"
+"#;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn documented_default_is_the_default() {
+        assert_eq!(
+            Config::from_toml(DEFAULT_CONFIG_DOC).unwrap(),
+            Config::default()
+        );
+        assert_eq!(Config::from_toml("").unwrap(), Config::default());
+        let round = Config::from_toml(&Config::default().to_toml()).unwrap();
+        assert_eq!(round, Config::default());
+    }
+
+    #[test]
+    fn unknown_keys_are_named() {
+        let e = Config::from_toml("[search]\npopulaton = 8\n").unwrap_err();
+        assert!(e.to_string().contains("populaton"), "{e}");
+        let e = Config::from_toml("[serch]\n").unwrap_err();
+        assert!(e.to_string().contains("serch"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_values_are_named() {
+        let e = Config::from_toml("[search]\npopulation = 2\n").unwrap_err();
+        assert!(
+            matches!(
+                e,
+                ConfigError::Range {
+                    key: "search.population",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        let e = Config::from_toml("[cmaes]\nsigma0 = nan\n").unwrap_err();
+        assert!(
+            matches!(
+                e,
+                ConfigError::Range {
+                    key: "cmaes.sigma0",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        let e = Config::from_toml("[fitness]\nbacklash_deg = -1.0\n").unwrap_err();
+        assert!(e.to_string().contains("fitness.backlash_deg"), "{e}");
+        let e = Config::from_toml("[search]\nstrategy = \"annealing\"\n").unwrap_err();
+        assert!(e.to_string().contains("annealing"), "{e}");
+        let e = Config::from_toml("[run]\nseed = \"one\"\n").unwrap_err();
+        assert!(e.to_string().contains("seed"), "{e}");
+    }
+
+    #[test]
+    fn episode_schedule_ramps_linearly() {
+        let c = Config::default();
+        assert_eq!(c.episode_seconds(0), 10.0);
+        assert_eq!(c.episode_seconds(15), 15.0);
+        assert_eq!(c.episode_seconds(30), 20.0);
+        assert_eq!(c.episode_seconds(1000), 20.0);
+    }
+}

@@ -1,0 +1,327 @@
+//! `evolve`: evolve a walking gait for the simulated Bioloid.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use evolve::config::{Config, StrategyKind};
+use evolve::evaluator::{LocalEvaluator, Problem};
+use evolve::run::{Run, write_atomic};
+use evolve::validate::validate;
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// Evolve walking gaits for the simulated 19-DoF Bioloid, as in the paper, faster.
+///
+/// With no arguments it runs the built-in default configuration (CMA-ES, full AX-12 servo
+/// model with 1° backlash, paper noise) into a new directory under runs/, and at the end
+/// validates the best genome for 120 s on several noise seeds. The best genome is kept
+/// as best.json and as the flashable best.bin.
+///
+/// A run can be stopped at any time (Ctrl-C, or even kill -9) and continued with
+/// --resume; the result is exactly that of an uninterrupted run.
+///
+/// Exit codes: 0 done (validation passed or disabled), 3 done but the best genome failed
+/// validation, 130 interrupted (resumable), 1 error, 2 bad usage.
+#[derive(Parser, Debug)]
+#[command(version, about, long_about)]
+struct Args {
+    /// A TOML configuration; missing keys take their defaults (see --print-default-config).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Print the default configuration, documented, and exit.
+    #[arg(long)]
+    print_default_config: bool,
+    /// Continue the run in this directory from its last checkpoint.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "name", "seed", "generations", "strategy", "population"])]
+    resume: Option<PathBuf>,
+    /// Name of the run directory under --runs-dir (default: run-<UTC date and time>).
+    #[arg(long)]
+    name: Option<String>,
+    /// Where run directories go.
+    #[arg(long, default_value = "runs")]
+    runs_dir: PathBuf,
+    /// Override run.seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Override run.generations.
+    #[arg(long)]
+    generations: Option<u64>,
+    /// Override search.strategy.
+    #[arg(long, value_enum)]
+    strategy: Option<StrategyArg>,
+    /// Override search.population.
+    #[arg(long)]
+    population: Option<usize>,
+    /// Override run.threads (0 = one per core). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Skip the validation of the best genome at the end.
+    #[arg(long)]
+    no_validate: bool,
+    /// No progress output; errors only.
+    #[arg(long, conflicts_with = "json")]
+    quiet: bool,
+    /// Machine-readable output: one JSON object per generation, then a summary object.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum StrategyArg {
+    Cmaes,
+    Ga,
+}
+
+/// A run directory name from the current UTC time, e.g. `run-20261212-134501`.
+fn default_name() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let days = (secs / 86_400) as i64;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    let t = secs % 86_400;
+    format!(
+        "run-{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        t / 3600,
+        t / 60 % 60,
+        t % 60
+    )
+}
+
+fn open_run(args: &Args) -> Result<Run> {
+    if let Some(dir) = &args.resume {
+        return Run::resume(dir).with_context(|| format!("resuming {}", dir.display()));
+    }
+    let mut config = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            Config::from_toml(&text).with_context(|| format!("in {}", path.display()))?
+        }
+        None => Config::default(),
+    };
+    if let Some(s) = args.seed {
+        config.run.seed = s;
+    }
+    if let Some(g) = args.generations {
+        config.run.generations = g;
+    }
+    if let Some(s) = args.strategy {
+        config.search.strategy = match s {
+            StrategyArg::Cmaes => StrategyKind::Cmaes,
+            StrategyArg::Ga => StrategyKind::Ga,
+        };
+    }
+    if let Some(p) = args.population {
+        config.search.population = p;
+    }
+    if args.no_validate {
+        config.validate.enabled = false;
+    }
+    config.validate().context("command-line overrides")?;
+    let name = args.name.clone().unwrap_or_else(default_name);
+    if name.is_empty() || name.contains('/') || name == "." || name == ".." {
+        bail!("--name {name:?}: give a plain directory name");
+    }
+    let dir = args.runs_dir.join(name);
+    Ok(Run::create(&dir, config)?)
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match real_main(&args) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("evolve: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn real_main(args: &Args) -> Result<ExitCode> {
+    if args.print_default_config {
+        print!("{}", Config::documented_default());
+        return Ok(ExitCode::SUCCESS);
+    }
+    let mut run = open_run(args)?;
+    let threads = args.threads.unwrap_or(run.config().run.threads);
+    let evaluator = LocalEvaluator::new(Problem::from_config(run.config()), threads)?;
+    let dir = run.dir().to_path_buf();
+    let config = run.config().clone();
+
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        // If the handler cannot be installed, Ctrl-C simply kills the process; the
+        // checkpoint of the last generation is still there.
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+    }
+
+    let human = !args.quiet && !args.json;
+    if human {
+        eprintln!(
+            "evolve: {} on {}, population {}, {} generations, seed {}, {} threads -> {}",
+            match config.search.strategy {
+                StrategyKind::Cmaes => "CMA-ES",
+                StrategyKind::Ga => "GA",
+            },
+            format!("{:?}", config.search.problem).to_lowercase(),
+            config.search.population,
+            config.run.generations,
+            config.run.seed,
+            evaluator.threads(),
+            dir.display()
+        );
+        if run.state().generation > 0 {
+            eprintln!("evolve: resuming at generation {}", run.state().generation);
+        }
+    }
+    let bar = if human {
+        let b = ProgressBar::new(config.run.generations);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{bar:30} gen {pos}/{len} | {msg} | {elapsed_precise} ETA {eta_precise}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b.set_position(run.state().generation);
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+
+    let t0 = Instant::now();
+    let evals0 = run.state().evaluations;
+    while !run.is_done() {
+        if stop.load(Ordering::SeqCst) {
+            bar.abandon();
+            eprintln!(
+                "evolve: interrupted after generation {}; continue with: evolve --resume {}",
+                run.state().generation,
+                dir.display()
+            );
+            return Ok(ExitCode::from(130));
+        }
+        let s = run.step(&evaluator)?;
+        let rate = (s.evaluations - evals0) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+        bar.set_position(s.generation + 1);
+        let best = run.state().best.as_ref();
+        bar.set_message(format!(
+            "best {:.3} m ({:.3} m/s) | gen best {:.3} | {:.1} eval/s | σ {:.3}",
+            best.map_or(f64::NAN, |b| b.fitness),
+            best.map_or(f64::NAN, |b| b.speed_mps),
+            s.best,
+            rate,
+            s.step_size
+        ));
+        if args.json {
+            println!("{}", serde_json::to_string(&s)?);
+        }
+    }
+    bar.finish();
+
+    let best = run.state().best.clone();
+    let genome = run.best_genome();
+    let mut code = ExitCode::SUCCESS;
+    let mut validation = None;
+    if let (true, Some(g), evolve::config::ProblemKind::Walk) =
+        (config.validate.enabled, &genome, config.search.problem)
+    {
+        if human {
+            eprintln!(
+                "evolve: validating the best genome: {} seeds x {} s, noise {:?}",
+                config.validate.seeds, config.validate.seconds, config.validate.noise
+            );
+        }
+        let v = validate(
+            g,
+            &config.validate,
+            config.fitness.backlash_deg,
+            config.run.seed,
+            evaluator.pool(),
+        )?;
+        write_atomic(
+            &dir.join("validation.json"),
+            serde_json::to_string_pretty(&v)?.as_bytes(),
+        )?;
+        if !v.passed {
+            code = ExitCode::from(3);
+        }
+        validation = Some(v);
+    }
+    report(args, &dir, &run, best.as_ref(), validation.as_ref(), t0)?;
+    Ok(code)
+}
+
+fn report(
+    args: &Args,
+    dir: &Path,
+    run: &Run,
+    best: Option<&evolve::run::Best>,
+    v: Option<&evolve::validate::Validation>,
+    t0: Instant,
+) -> Result<()> {
+    let wall = run.state().history.last().map_or(0.0, |h| h.wall_s);
+    if args.json {
+        let summary = serde_json::json!({
+            "run_dir": dir,
+            "generations": run.state().generation,
+            "evaluations": run.state().evaluations,
+            "wall_s": wall,
+            "best": best,
+            "validation": v.map(|v| serde_json::json!({
+                "passed": v.passed,
+                "seconds": v.seconds,
+                "seeds": v.seeds.len(),
+                "mean_speed_mps": v.mean_speed_mps,
+                "min_distance_m": v.min_distance_m,
+            })),
+        });
+        println!("{summary}");
+        return Ok(());
+    }
+    if args.quiet {
+        return Ok(());
+    }
+    eprintln!(
+        "evolve: {} generations, {} episodes, {:.0} s wall ({:.0} s this session)",
+        run.state().generation,
+        run.state().evaluations,
+        wall,
+        t0.elapsed().as_secs_f64()
+    );
+    if let Some(b) = best {
+        eprintln!(
+            "evolve: best fitness {:.3} m at {:.3} m/s (generation {}): {}",
+            b.fitness,
+            b.speed_mps,
+            b.generation,
+            dir.join("best.json").display()
+        );
+    }
+    if let Some(v) = v {
+        eprintln!(
+            "evolve: validation {}: {} of {} seeds survived {} s; mean speed {:.3} m/s, shortest distance {:.2} m",
+            if v.passed { "PASSED" } else { "FAILED" },
+            v.episodes.iter().filter(|m| m.aborted.is_none()).count(),
+            v.episodes.len(),
+            v.seconds,
+            v.mean_speed_mps,
+            v.min_distance_m
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,403 @@
+//! A run directory: configuration, log, checkpoint, best genome, plot; and the loop that
+//! fills it, one generation at a time, resumable after a crash or a `kill -9`.
+//!
+//! ```text
+//! runs/<name>/
+//!   config.toml      the resolved configuration
+//!   log.csv          one row per generation
+//!   checkpoint.json  the whole search state, written after every generation
+//!   best.json        the best genome so far (JSON)
+//!   best.bin         the same genome, flashable (binary SO2G)
+//!   fitness.png      best/mean/worst fitness per generation
+//!   validation.json  the robustness check of the best genome, at the end
+//! ```
+//!
+//! Every file is written atomically (a temporary file in the same directory, synced,
+//! then renamed over the old one), so a kill leaves either the old or the new file.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use controller::{BIOLOID_19, GENOME_LEN, Genome, GenomeFile};
+use serde::{Deserialize, Serialize};
+
+use crate::config::{Aggregate, Config, ConfigError};
+use crate::evaluator::{EvalError, Evaluator, Job, derive_seed};
+use crate::search::Search;
+
+/// The checkpoint format version.
+pub const CHECKPOINT_VERSION: u32 = 1;
+
+/// One generation's figures: a row of `log.csv`.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct GenStats {
+    /// Generation number, from 0.
+    pub generation: u64,
+    /// Episodes evaluated so far, this generation included.
+    pub evaluations: u64,
+    /// Best fitness of this generation.
+    pub best: f64,
+    /// Mean fitness of this generation.
+    pub mean: f64,
+    /// Worst fitness of this generation.
+    pub worst: f64,
+    /// Mean speed of this generation's best genome, m/s.
+    pub best_speed_mps: f64,
+    /// The strategy's step size after this generation.
+    pub step_size: f64,
+    /// Episode length used, simulated seconds.
+    pub episode_s: f64,
+    /// Wall time of the run so far, seconds (the only figure that is not reproducible).
+    pub wall_s: f64,
+}
+
+/// The best genome found so far.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Best {
+    /// Its genes.
+    pub genes: Vec<f32>,
+    /// Its fitness when found.
+    pub fitness: f64,
+    /// Its mean speed when found, m/s.
+    pub speed_mps: f64,
+    /// The generation it was found in.
+    pub generation: u64,
+}
+
+/// Everything needed to continue a run exactly where it stopped.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Checkpoint {
+    /// Format version, [`CHECKPOINT_VERSION`].
+    pub version: u32,
+    /// The next generation to run.
+    pub generation: u64,
+    /// Episodes evaluated so far.
+    pub evaluations: u64,
+    /// The strategy state.
+    pub search: Search,
+    /// The best genome so far.
+    pub best: Option<Best>,
+    /// Every generation's figures.
+    pub history: Vec<GenStats>,
+}
+
+/// Why a run cannot go on.
+#[derive(Debug)]
+pub enum RunError {
+    /// A file of the run directory could not be read or written.
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        error: std::io::Error,
+    },
+    /// The configuration is invalid.
+    Config(ConfigError),
+    /// The checkpoint is unreadable or from another version.
+    Checkpoint {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// The directory already holds a run (use resume).
+    Exists(PathBuf),
+    /// The evaluator failed.
+    Eval(EvalError),
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunError::Io { path, error } => write!(f, "{}: {error}", path.display()),
+            RunError::Config(e) => write!(f, "{e}"),
+            RunError::Checkpoint { path, message } => {
+                write!(f, "{}: unusable checkpoint: {message}", path.display())
+            }
+            RunError::Exists(p) => write!(
+                f,
+                "{} already holds a run; continue it with `evolve --resume {}` or choose another --name",
+                p.display(),
+                p.display()
+            ),
+            RunError::Eval(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for RunError {}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
+    move |error| RunError::Io {
+        path: path.to_path_buf(),
+        error,
+    }
+}
+
+/// Writes `bytes` to `path` atomically: temp file in the same directory, fsync, rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
+    let dir = path.parent().unwrap_or_else(|| Path::new("."));
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io(path))?;
+    tmp.write_all(bytes).map_err(io(path))?;
+    tmp.as_file().sync_all().map_err(io(path))?;
+    tmp.persist(path).map_err(|e| RunError::Io {
+        path: path.to_path_buf(),
+        error: e.error,
+    })?;
+    Ok(())
+}
+
+/// A run in its directory.
+pub struct Run {
+    dir: PathBuf,
+    config: Config,
+    state: Checkpoint,
+    started: Instant,
+    wall_before: f64,
+    last_plot: Option<Instant>,
+}
+
+/// The plot is redrawn at most this often (and always after the last generation): drawing
+/// a PNG costs more than a generation of a test function.
+const PLOT_INTERVAL_S: f64 = 2.0;
+
+impl Run {
+    /// Starts a new run in `dir` (created if missing; refused if it already holds a
+    /// checkpoint). Writes the resolved configuration.
+    pub fn create(dir: &Path, config: Config) -> Result<Run, RunError> {
+        config.validate().map_err(RunError::Config)?;
+        if dir.join("checkpoint.json").exists() {
+            return Err(RunError::Exists(dir.to_path_buf()));
+        }
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        write_atomic(&dir.join("config.toml"), config.to_toml().as_bytes())?;
+        write_atomic(&dir.join("log.csv"), log_csv(&[]).as_bytes())?;
+        let state = Checkpoint {
+            version: CHECKPOINT_VERSION,
+            generation: 0,
+            evaluations: 0,
+            search: Search::new(&config),
+            best: None,
+            history: Vec::new(),
+        };
+        Ok(Run {
+            dir: dir.to_path_buf(),
+            config,
+            state,
+            started: Instant::now(),
+            wall_before: 0.0,
+            last_plot: None,
+        })
+    }
+
+    /// Continues the run in `dir` from its last checkpoint (or from the start, if it was
+    /// killed before its first generation ended).
+    pub fn resume(dir: &Path) -> Result<Run, RunError> {
+        let cfg_path = dir.join("config.toml");
+        let text = std::fs::read_to_string(&cfg_path).map_err(io(&cfg_path))?;
+        let config = Config::from_toml(&text).map_err(RunError::Config)?;
+        let ck_path = dir.join("checkpoint.json");
+        if !ck_path.exists() {
+            std::fs::remove_file(&cfg_path).map_err(io(&cfg_path))?;
+            return Run::create(dir, config);
+        }
+        let text = std::fs::read_to_string(&ck_path).map_err(io(&ck_path))?;
+        let state: Checkpoint = serde_json::from_str(&text).map_err(|e| RunError::Checkpoint {
+            path: ck_path.clone(),
+            message: e.to_string(),
+        })?;
+        if state.version != CHECKPOINT_VERSION {
+            return Err(RunError::Checkpoint {
+                path: ck_path,
+                message: format!(
+                    "version {} (this build reads {CHECKPOINT_VERSION})",
+                    state.version
+                ),
+            });
+        }
+        write_atomic(&dir.join("log.csv"), log_csv(&state.history).as_bytes())?;
+        let wall_before = state.history.last().map_or(0.0, |h| h.wall_s);
+        Ok(Run {
+            dir: dir.to_path_buf(),
+            config,
+            state,
+            started: Instant::now(),
+            wall_before,
+            last_plot: None,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// The run directory.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The state, as in the last checkpoint.
+    pub fn state(&self) -> &Checkpoint {
+        &self.state
+    }
+
+    /// Whether the run has reached its generation or evaluation budget.
+    pub fn is_done(&self) -> bool {
+        let max_eval = self.config.run.max_evaluations;
+        self.state.generation >= self.config.run.generations
+            || (max_eval > 0 && self.state.evaluations >= max_eval)
+    }
+
+    /// The best genome so far as a controller genome.
+    pub fn best_genome(&self) -> Option<Genome> {
+        let b = self.state.best.as_ref()?;
+        genome_of(&b.genes)
+    }
+
+    /// Runs one generation: ask, evaluate, tell, then checkpoint and write the outputs.
+    pub fn step(&mut self, evaluator: &dyn Evaluator) -> Result<GenStats, RunError> {
+        let gen_no = self.state.generation;
+        let seed = self.config.run.seed;
+        let k = self.config.fitness.seeds_per_genome;
+        let episode_s = self.config.episode_seconds(gen_no);
+        let genomes = self.state.search.ask(seed, gen_no);
+        let jobs: Vec<Job> = genomes
+            .iter()
+            .enumerate()
+            .flat_map(|(i, genes)| {
+                (0..k).map(move |e| Job {
+                    genes: *genes,
+                    seed: derive_seed(seed, gen_no, i as u64, e as u64),
+                    episode_s,
+                })
+            })
+            .collect();
+        let outcomes = evaluator.evaluate(&jobs).map_err(RunError::Eval)?;
+        if outcomes.len() != jobs.len() {
+            return Err(RunError::Eval(EvalError::Backend(format!(
+                "{} outcomes for {} jobs",
+                outcomes.len(),
+                jobs.len()
+            ))));
+        }
+        let mut fitness = Vec::with_capacity(genomes.len());
+        let mut speed = Vec::with_capacity(genomes.len());
+        for chunk in outcomes.chunks(k) {
+            let f = chunk.iter().map(|o| o.fitness);
+            fitness.push(match self.config.fitness.aggregate {
+                Aggregate::Mean => f.sum::<f64>() / k as f64,
+                Aggregate::Min => f.fold(f64::INFINITY, f64::min),
+            });
+            speed.push(chunk.iter().map(|o| o.speed_mps).sum::<f64>() / k as f64);
+        }
+        self.state.search.tell(&fitness);
+
+        let (mut bi, mut wi) = (0, 0);
+        for i in 0..fitness.len() {
+            if fitness[i] > fitness[bi] {
+                bi = i;
+            }
+            if fitness[i] < fitness[wi] {
+                wi = i;
+            }
+        }
+        let improved = self
+            .state
+            .best
+            .as_ref()
+            .is_none_or(|b| fitness[bi] > b.fitness);
+        if improved {
+            self.state.best = Some(Best {
+                genes: genomes[bi].to_vec(),
+                fitness: fitness[bi],
+                speed_mps: speed[bi],
+                generation: gen_no,
+            });
+        }
+        self.state.evaluations += jobs.len() as u64;
+        self.state.generation += 1;
+        let stats = GenStats {
+            generation: gen_no,
+            evaluations: self.state.evaluations,
+            best: fitness[bi],
+            mean: fitness.iter().sum::<f64>() / fitness.len() as f64,
+            worst: fitness[wi],
+            best_speed_mps: speed[bi],
+            step_size: self.state.search.step_size(),
+            episode_s,
+            wall_s: self.wall_before + self.started.elapsed().as_secs_f64(),
+        };
+        self.state.history.push(stats.clone());
+        self.save(improved)?;
+        Ok(stats)
+    }
+
+    fn save(&mut self, best_changed: bool) -> Result<(), RunError> {
+        let ck = serde_json::to_vec(&self.state).map_err(|e| RunError::Checkpoint {
+            path: self.dir.join("checkpoint.json"),
+            message: e.to_string(),
+        })?;
+        // The best genome first: a kill between the two leaves a checkpoint that is one
+        // generation older, which resume repeats exactly.
+        if best_changed && let Some(g) = self.best_genome() {
+            write_atomic(&self.dir.join("best.json"), g.to_json().as_bytes())?;
+            write_atomic(&self.dir.join("best.bin"), &GenomeFile::emit(&g))?;
+        }
+        write_atomic(&self.dir.join("checkpoint.json"), &ck)?;
+        // Appended, not rewritten: a kill can leave the log one row short or long of the
+        // checkpoint, and `resume` rewrites it from the checkpoint's history.
+        if let Some(last) = self.state.history.last() {
+            let path = self.dir.join("log.csv");
+            let mut f = std::fs::OpenOptions::new()
+                .append(true)
+                .create(true)
+                .open(&path)
+                .map_err(io(&path))?;
+            f.write_all(log_row(last).as_bytes()).map_err(io(&path))?;
+        }
+        let due = self
+            .last_plot
+            .is_none_or(|t| t.elapsed().as_secs_f64() >= PLOT_INTERVAL_S);
+        if due || self.is_done() {
+            // The plot is a convenience: a failure to draw it must not stop the run.
+            let _ = crate::plot::fitness_png(&self.dir.join("fitness.png"), &self.state.history);
+            self.last_plot = Some(Instant::now());
+        }
+        Ok(())
+    }
+}
+
+/// The genes as a Bioloid genome (native backend, 10 Hz); `None` if they are invalid.
+pub fn genome_of(genes: &[f32]) -> Option<Genome> {
+    let arr: [f32; GENOME_LEN] = genes.try_into().ok()?;
+    Genome::for_layout(arr, &BIOLOID_19).ok()
+}
+
+/// `log.csv` for a history.
+pub fn log_csv(history: &[GenStats]) -> String {
+    let mut s = String::from(
+        "generation,evaluations,best_fitness,mean_fitness,worst_fitness,best_speed_mps,step_size,episode_s,wall_s\n",
+    );
+    for h in history {
+        s.push_str(&log_row(h));
+    }
+    s
+}
+
+/// One row of `log.csv`.
+pub fn log_row(h: &GenStats) -> String {
+    format!(
+        "{},{},{},{},{},{},{},{},{:.3}\n",
+        h.generation,
+        h.evaluations,
+        h.best,
+        h.mean,
+        h.worst,
+        h.best_speed_mps,
+        h.step_size,
+        h.episode_s,
+        h.wall_s
+    )
+}

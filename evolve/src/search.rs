@@ -1,0 +1,125 @@
+//! The search, whichever strategy: initial population, ask, tell.
+
+use controller::{GENOME_LEN, Genome, genome::GENE_BOUND};
+use rand_chacha::ChaCha8Rng;
+use rand_core::SeedableRng;
+use serde::{Deserialize, Serialize};
+
+use crate::cmaes::{Cmaes, CmaesSettings};
+use crate::config::{Config, ProblemKind, StrategyKind};
+use crate::evaluator::derive_seed;
+use crate::ga::Ga;
+
+/// Stream tags, so that the initial population and each generation's sampling draw
+/// from unrelated random streams of the one run seed.
+const STREAM_INIT: u64 = u64::MAX;
+const STREAM_ASK: u64 = u64::MAX - 1;
+
+/// A strategy's state.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(tag = "strategy", rename_all = "lowercase")]
+pub enum Search {
+    /// CMA-ES.
+    Cmaes(Box<Cmaes>),
+    /// The GA.
+    Ga(Ga),
+}
+
+/// The starting point of a problem: for walking, the paper's (oscillator 1.1, 0.7, −0.7,
+/// 1.1 and zeros); for the test functions, away from their optimum.
+pub fn initial_mean(problem: ProblemKind) -> Vec<f64> {
+    match problem {
+        ProblemKind::Walk => Genome::standing()
+            .genes()
+            .iter()
+            .map(|g| f64::from(*g))
+            .collect(),
+        ProblemKind::Sphere => vec![1.0; GENOME_LEN],
+        ProblemKind::Rosenbrock => vec![0.0; GENOME_LEN],
+    }
+}
+
+impl Search {
+    /// The search a configuration describes, at generation 0.
+    pub fn new(config: &Config) -> Search {
+        let mean0 = initial_mean(config.search.problem);
+        let n = config.search.population;
+        match config.search.strategy {
+            StrategyKind::Cmaes => {
+                let osc = if config.search.problem == ProblemKind::Walk {
+                    config.cmaes.oscillator_scale
+                } else {
+                    1.0
+                };
+                let scale0 = (0..GENOME_LEN)
+                    .map(|k| if k < 4 { osc } else { 1.0 })
+                    .collect();
+                Search::Cmaes(Box::new(Cmaes::new(CmaesSettings {
+                    mean0,
+                    scale0,
+                    sigma0: config.cmaes.sigma0,
+                    lambda0: n,
+                    max_restarts: config.cmaes.max_restarts,
+                    tol_x: config.cmaes.tol_x,
+                    stagnation_generations: config.cmaes.stagnation_generations,
+                })))
+            }
+            StrategyKind::Ga => {
+                // The paper's initial population: N(0, 0.01²) around the paper's start.
+                let mut rng =
+                    ChaCha8Rng::seed_from_u64(derive_seed(config.run.seed, 0, 0, STREAM_INIT));
+                let standing = Genome::standing();
+                let initial = (0..n)
+                    .map(|_| {
+                        let g = Genome::paper_initial(&mut rng);
+                        let jitter = g.genes().iter().zip(standing.genes());
+                        mean0
+                            .iter()
+                            .zip(jitter)
+                            .map(|(m, (a, b))| m + f64::from(*a - *b))
+                            .collect()
+                    })
+                    .collect();
+                Search::Ga(Ga::new(config.ga.clone(), initial))
+            }
+        }
+    }
+
+    /// The genomes to evaluate in `generation`, clamped to ±GENE_BOUND and rounded to the
+    /// f32 genes that are actually evaluated and stored.
+    pub fn ask(&mut self, run_seed: u64, generation: u64) -> Vec<[f32; GENOME_LEN]> {
+        let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(run_seed, generation, 0, STREAM_ASK));
+        let xs = match self {
+            Search::Cmaes(c) => c.ask(&mut rng),
+            Search::Ga(g) => g.ask(&mut rng),
+        };
+        xs.iter()
+            .map(|x| {
+                let mut genes = [0.0f32; GENOME_LEN];
+                for (g, v) in genes.iter_mut().zip(x) {
+                    let v = if v.is_finite() { *v } else { 0.0 };
+                    *g = v.clamp(-f64::from(GENE_BOUND), f64::from(GENE_BOUND)) as f32;
+                }
+                genes
+            })
+            .collect()
+    }
+
+    /// The fitness of the genomes of the last `ask`, in order (larger is better).
+    pub fn tell(&mut self, fitness: &[f64]) {
+        match self {
+            Search::Cmaes(c) => {
+                c.tell(fitness);
+            }
+            Search::Ga(g) => g.tell(fitness),
+        }
+    }
+
+    /// The current step size.
+    pub fn step_size(&self) -> f64 {
+        match self {
+            Search::Cmaes(c) => c.step_size(),
+            Search::Ga(g) => g.step_size(),
+        }
+    }
+}

@@ -1,0 +1,202 @@
+//! Runs are reproducible: across thread counts, and across a kill and a resume.
+
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use evolve::config::{Config, ProblemKind, StrategyKind};
+use evolve::evaluator::{LocalEvaluator, Problem};
+use evolve::run::{Checkpoint, Run};
+
+/// A walking run small enough for a test: short episodes, few genomes.
+fn tiny_walk(strategy: StrategyKind) -> Config {
+    let mut c = Config::default();
+    c.search.strategy = strategy;
+    c.search.problem = ProblemKind::Walk;
+    c.search.population = 4;
+    c.run.generations = 4;
+    c.fitness.seeds_per_genome = 2;
+    c.fitness.episode_start_s = 0.5;
+    c.fitness.episode_end_s = 1.0;
+    c.fitness.episode_ramp_generations = 2;
+    c.validate.enabled = false;
+    c
+}
+
+/// The checkpoint without the wall-clock figures, which are the only non-reproducible ones.
+fn reproducible(dir: &Path) -> Checkpoint {
+    let text = std::fs::read_to_string(dir.join("checkpoint.json")).unwrap();
+    let mut ck: Checkpoint = serde_json::from_str(&text).unwrap();
+    for h in &mut ck.history {
+        h.wall_s = 0.0;
+    }
+    ck
+}
+
+fn run_to_end(dir: &Path, config: Config, threads: usize) {
+    let ev = LocalEvaluator::new(Problem::from_config(&config), threads).unwrap();
+    let mut run = Run::create(dir, config).unwrap();
+    while !run.is_done() {
+        run.step(&ev).unwrap();
+    }
+}
+
+#[test]
+fn seeded_runs_are_bit_identical_across_thread_counts() {
+    for strategy in [StrategyKind::Cmaes, StrategyKind::Ga] {
+        let tmp = tempfile::tempdir().unwrap();
+        run_to_end(&tmp.path().join("t1"), tiny_walk(strategy), 1);
+        run_to_end(&tmp.path().join("t2"), tiny_walk(strategy), 2);
+        run_to_end(&tmp.path().join("t3"), tiny_walk(strategy), 3);
+        let a = reproducible(&tmp.path().join("t1"));
+        assert_eq!(
+            a,
+            reproducible(&tmp.path().join("t2")),
+            "{strategy:?}: 1 vs 2 threads"
+        );
+        assert_eq!(
+            a,
+            reproducible(&tmp.path().join("t3")),
+            "{strategy:?}: 1 vs 3 threads"
+        );
+        assert_eq!(a.generation, 4);
+        assert_eq!(a.evaluations, 4 * 4 * 2);
+        let best = std::fs::read(tmp.path().join("t1/best.bin")).unwrap();
+        assert_eq!(best, std::fs::read(tmp.path().join("t2/best.bin")).unwrap());
+        // The episodes are not all alike: the seeds and genomes matter.
+        let h = &a.history[0];
+        assert!(h.best > h.worst, "{h:?}");
+    }
+}
+
+#[test]
+fn resume_after_a_stop_equals_an_uninterrupted_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tiny_walk(StrategyKind::Cmaes);
+    run_to_end(&tmp.path().join("straight"), config.clone(), 2);
+
+    let dir = tmp.path().join("stopped");
+    let ev = LocalEvaluator::new(Problem::from_config(&config), 2).unwrap();
+    let mut run = Run::create(&dir, config).unwrap();
+    run.step(&ev).unwrap();
+    run.step(&ev).unwrap();
+    drop(run);
+    let mut run = Run::resume(&dir).unwrap();
+    assert_eq!(run.state().generation, 2);
+    while !run.is_done() {
+        run.step(&ev).unwrap();
+    }
+    assert_eq!(
+        reproducible(&dir),
+        reproducible(&tmp.path().join("straight"))
+    );
+    let log = std::fs::read_to_string(dir.join("log.csv")).unwrap();
+    assert_eq!(log.lines().count(), 1 + 4, "{log}");
+}
+
+fn evolve_bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_evolve"))
+}
+
+fn generation_in(dir: &Path) -> u64 {
+    std::fs::read_to_string(dir.join("checkpoint.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<Checkpoint>(&t).ok())
+        .map_or(0, |c| c.generation)
+}
+
+#[test]
+fn kill_9_then_resume_equals_an_uninterrupted_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut config = tiny_walk(StrategyKind::Ga);
+    config.run.generations = 8;
+    let cfg_path = tmp.path().join("tiny.toml");
+    std::fs::write(&cfg_path, config.to_toml()).unwrap();
+    let runs = tmp.path().join("runs");
+
+    let status = evolve_bin()
+        .args(["--quiet", "--name", "straight", "--config"])
+        .arg(&cfg_path)
+        .arg("--runs-dir")
+        .arg(&runs)
+        .status()
+        .unwrap();
+    assert!(status.success());
+
+    let mut child = evolve_bin()
+        .args(["--quiet", "--name", "killed", "--config"])
+        .arg(&cfg_path)
+        .arg("--runs-dir")
+        .arg(&runs)
+        .spawn()
+        .unwrap();
+    let killed = runs.join("killed");
+    let deadline = Instant::now() + Duration::from_secs(300);
+    while generation_in(&killed) < 3 {
+        assert!(Instant::now() < deadline, "no progress");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "finished before it could be killed"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let at = generation_in(&killed);
+    assert!(at < 8, "killed at generation {at}");
+
+    let status = evolve_bin()
+        .arg("--quiet")
+        .arg("--resume")
+        .arg(&killed)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    assert_eq!(reproducible(&killed), reproducible(&runs.join("straight")));
+    for f in ["best.bin", "best.json"] {
+        assert_eq!(
+            std::fs::read(killed.join(f)).unwrap(),
+            std::fs::read(runs.join("straight").join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    assert!(killed.join("fitness.png").exists());
+}
+
+#[test]
+fn bad_configs_are_refused_with_the_key_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (text, key) in [
+        ("[search]\npopulation = 1\n", "search.population"),
+        ("[fitness]\nseeds = 3\n", "seeds"),
+        ("[cmaes]\nsigma0 = nan\n", "cmaes.sigma0"),
+    ] {
+        let p = tmp.path().join("bad.toml");
+        std::fs::write(&p, text).unwrap();
+        let out = evolve_bin()
+            .arg("--config")
+            .arg(&p)
+            .arg("--runs-dir")
+            .arg(tmp.path())
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(key), "{err}");
+    }
+    let out = evolve_bin()
+        .arg("--resume")
+        .arg(tmp.path().join("nope"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("nope"));
+}
+
+#[test]
+fn default_config_is_printed_and_parses() {
+    let out = evolve_bin().arg("--print-default-config").output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(Config::from_toml(&text).unwrap(), Config::default());
+}
