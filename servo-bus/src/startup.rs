@@ -495,7 +495,8 @@ mod tests {
         assert!(GoalLimits::from_radians(id(1), f32::NAN, 0.9).is_none());
         let cut = l.within_angle_limits(500, 600).unwrap();
         assert_eq!((cut.min.0, cut.max.0), (500, 600));
-        assert!(l.within_angle_limits(1000, 1023).is_none());
+        assert_eq!(l.max, PositionTicks(1000));
+        assert!(l.within_angle_limits(1001, 1023).is_none());
     }
 
     #[test]

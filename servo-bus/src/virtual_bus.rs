@@ -996,7 +996,10 @@ mod tests {
         assert_eq!(request(&mut vb, 0xFE, Instruction::Ping), [0u8; 0]);
         let blocks = [1, 0x00, 0x01, 2, 0x00, 0x03];
         let sync = SyncWrite::new(GOAL, 2, &blocks).unwrap();
-        assert_eq!(request(&mut vb, 0xFE, Instruction::SyncWrite(sync)), [0u8; 0]);
+        assert_eq!(
+            request(&mut vb, 0xFE, Instruction::SyncWrite(sync)),
+            [0u8; 0]
+        );
         assert_eq!(vb.servo(1).unwrap().get(&registers::GOAL_POSITION), 0x100);
         assert_eq!(vb.servo(2).unwrap().get(&registers::GOAL_POSITION), 0x300);
         // SYNC_WRITE addressed to one servo is refused.
