@@ -776,6 +776,9 @@ where
                 last_credit_at = now;
                 self.credit = (self.credit + dt * self.monitor_hz * J as f64).min(J as f64);
                 if self.credit < 1.0 || now + self.read_cost >= deadline {
+                    // Forget a slow read by time too, not only by later reads: one
+                    // stall must not leave monitoring (and fault detection) off.
+                    self.read_cost = self.read_cost.mul_f64(0.9).min(bus_period / 2);
                     break;
                 }
                 self.credit -= 1.0;

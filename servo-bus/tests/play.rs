@@ -69,10 +69,18 @@ struct Link {
     time: Time,
     written: Rc<RefCell<Vec<u8>>>,
     silent_from: Option<(u64, u8)>,
+    /// Once, at this time, the host stalls for 300 ms (a descheduled process).
+    stall_at: Option<u64>,
 }
 
 impl Link {
     fn tick(&mut self) {
+        if let Some(at) = self.stall_at {
+            if self.time.get() >= at {
+                self.time.set(self.time.get() + 300_000);
+                self.stall_at = None;
+            }
+        }
         let now = self.time.get();
         if let Some((at, id)) = self.silent_from {
             if now >= at {
@@ -130,6 +138,7 @@ fn rig(ids: &[u8], fault: Option<(Duration, usize, Fault)>) -> Rig {
         time: Rc::clone(&time),
         written: Rc::clone(&written),
         silent_from: None,
+        stall_at: None,
     };
     let config = Config {
         margin: Duration::from_millis(2),
@@ -637,4 +646,32 @@ fn bad_play_configs_are_refused() {
         assert!(matches!(e, PlayError::Config(_)), "{e:?}");
         assert!(rig.written.borrow().is_empty());
     }
+}
+
+#[test]
+fn monitoring_resumes_after_one_stalled_read() {
+    // Regression: a read that took longer than a bus period made the estimated read
+    // cost exceed every idle gap, and monitoring (so fault detection) stopped for good.
+    let mut rig = rig(&all_ids(), None);
+    rig.bus.transport_mut().stall_at = Some(5_000_000);
+    let stop = AtomicBool::new(false);
+    let mut last_read = 0.0f64;
+    let report = play::play(
+        &mut rig.bus,
+        &golden(),
+        &BIOLOID_19,
+        &Profile::default(),
+        &seconds(8.0),
+        &mut Spin,
+        &stop,
+        &mut |e| {
+            if let Event::Sample(s) = e {
+                last_read = last_read.max(s.robot_s);
+            }
+        },
+    )
+    .unwrap();
+    assert_eq!(report.reason, StopReason::Finished);
+    assert!(report.timing.overruns >= 1, "the stall is seen as lateness");
+    assert!(last_read > 7.5, "last monitoring read at {last_read} s");
 }
