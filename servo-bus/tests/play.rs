@@ -75,12 +75,6 @@ struct Link {
 
 impl Link {
     fn tick(&mut self) {
-        if let Some(at) = self.stall_at {
-            if self.time.get() >= at {
-                self.time.set(self.time.get() + 300_000);
-                self.stall_at = None;
-            }
-        }
         let now = self.time.get();
         if let Some((at, id)) = self.silent_from {
             if now >= at {
@@ -108,6 +102,13 @@ impl embedded_io::Write for Link {
 
 impl embedded_io::Read for Link {
     fn read(&mut self, buf: &mut [u8]) -> Result<usize, Infallible> {
+        // Only reads of replies stall, so the stall lands inside a monitoring read.
+        if let Some(at) = self.stall_at {
+            if self.time.get() >= at {
+                self.time.set(self.time.get() + 300_000);
+                self.stall_at = None;
+            }
+        }
         self.tick();
         self.vb.read(buf)
     }
