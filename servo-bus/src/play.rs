@@ -52,8 +52,13 @@ pub struct PlayConfig {
     /// Monitoring sweeps (every servo read once) per second. Reads only happen in
     /// the idle time between goal updates, so this is an upper bound.
     pub monitor_hz: f32,
-    /// Consecutive unanswered reads after which a servo counts as gone.
+    /// Consecutive unanswered reads after which a servo counts as gone, if it has
+    /// also not answered for `silent_after_s`.
     pub max_missed_reads: u8,
+    /// Seconds without an answer after which a servo counts as gone, if it has also
+    /// missed `max_missed_reads` reads in a row. Both must hold, so neither a burst
+    /// of misses on a loaded host nor one slow reply stops the robot.
+    pub silent_after_s: f32,
     /// How long the last pose is held before torque goes off, seconds.
     pub hold_s: f32,
     /// How long step 0 is held after the ramp, before the gait starts, seconds.
@@ -68,6 +73,7 @@ impl Default for PlayConfig {
             seconds: None,
             monitor_hz: 5.0,
             max_missed_reads: 3,
+            silent_after_s: 1.0,
             hold_s: 1.0,
             settle_s: 0.5,
         }
@@ -153,7 +159,8 @@ pub enum StopReason {
         /// What was read.
         reading: Reading,
     },
-    /// A servo missed `max_missed_reads` reads in a row.
+    /// A servo missed `max_missed_reads` reads in a row and has not answered for
+    /// `silent_after_s`.
     Silent {
         /// The servo.
         id: Id,
@@ -483,6 +490,8 @@ where
         credit: 0.0,
         next_read: 0,
         missed: [0; J],
+        answered: [Instant::ZERO; J],
+        silent_after: Duration::ZERO,
         read_cost: Duration::from_micros(500),
         gait_origin: Instant::ZERO,
         samples: 0,
@@ -492,6 +501,8 @@ where
     for (dst, l) in p.limits.iter_mut().zip(&limits) {
         *dst = *l;
     }
+    p.silent_after = p.wall(f64::from(config.silent_after_s));
+    p.answered = [p.bus.clock_mut().now(); J];
 
     let start: [f32; J] =
         core::array::from_fn(|k| p.limits[k].clamp(servos[k].state.position).to_radians());
@@ -556,7 +567,10 @@ fn interpolation_steps<E>(net_rate: f64, config: &PlayConfig) -> Result<u64, Pla
         return Err(PlayError::Config("seconds must be a number >= 0"));
     }
     let non_negative = |x: f32| x.is_finite() && x >= 0.0;
-    if !(non_negative(config.hold_s) && non_negative(config.settle_s)) {
+    if !(non_negative(config.hold_s)
+        && non_negative(config.settle_s)
+        && non_negative(config.silent_after_s))
+    {
         return Err(PlayError::Config("hold and settle times must be >= 0"));
     }
     let Some(bus_rate) = config.bus_rate_hz else {
@@ -712,6 +726,9 @@ struct Player<'a, T, C, S, const J: usize> {
     credit: f64,
     next_read: usize,
     missed: [u8; J],
+    /// When each servo last answered a monitoring read (or monitoring began).
+    answered: [Instant; J],
+    silent_after: Duration,
     /// How long a read takes, a slowly decaying maximum.
     read_cost: Duration,
     gait_origin: Instant,
@@ -848,6 +865,7 @@ where
         match result {
             Ok(state) => {
                 self.missed[k] = 0;
+                self.answered[k] = now;
                 self.samples += 1;
                 if now >= self.gait_origin {
                     self.gait_samples += 1;
@@ -877,17 +895,20 @@ where
                 Ok(None)
             }
             // A corrupted instruction is the line's fault, not the servo's.
-            Err(Error::Servo { error, .. }) if error == StatusError::CHECKSUM => self.note_miss(k),
+            Err(Error::Servo { error, .. }) if error == StatusError::CHECKSUM => {
+                self.note_miss(k, now)
+            }
             Err(Error::Servo { id, error }) => Ok(Some(StopReason::ServoError { id, error })),
-            Err(e) if e.is_transient() => self.note_miss(k),
+            Err(e) if e.is_transient() => self.note_miss(k, now),
             Err(e) => Err(e),
         }
     }
 
-    fn note_miss(&mut self, k: usize) -> Result<Option<StopReason>, Error<T::Error>> {
+    fn note_miss(&mut self, k: usize, now: Instant) -> Result<Option<StopReason>, Error<T::Error>> {
         self.missed[k] = self.missed[k].saturating_add(1);
         self.missed_reads += 1;
-        Ok((self.missed[k] >= self.max_missed).then_some(StopReason::Silent { id: self.ids[k] }))
+        let gone = self.missed[k] >= self.max_missed && now - self.answered[k] >= self.silent_after;
+        Ok(gone.then_some(StopReason::Silent { id: self.ids[k] }))
     }
 
     /// Sends the last goals again, holds them for `hold_s`, then torque off.

@@ -534,7 +534,12 @@ fn a_servo_that_stops_answering_stops_safely() {
         }
     );
     assert_eq!(report.reason.exit_code(), 11);
-    assert_eq!(report.missed_reads, 3);
+    // Read every 0.2 s: three misses in a row, then on until a second without answer.
+    assert!(
+        (5..=7).contains(&report.missed_reads),
+        "{}",
+        report.missed_reads
+    );
     // The silent servo cannot be reached, but the broadcast reaches the rest.
     for t in rig.bus.transport().vb.tables() {
         if t.id() != 9 {

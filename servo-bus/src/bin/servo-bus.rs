@@ -284,9 +284,12 @@ struct PlayArgs {
     /// Hold the first pose this long after the ramp, seconds.
     #[arg(long, default_value_t = 0.5)]
     settle_s: f32,
-    /// Unanswered reads in a row after which a servo counts as gone.
+    /// A servo counts as gone after this many unanswered reads in a row ...
     #[arg(long, default_value_t = 3)]
     max_missed: u8,
+    /// ... if it has also not answered for this many seconds.
+    #[arg(long, default_value_t = 1.0)]
+    silent_after_s: f32,
     /// Print the profile that would be used, as TOML, and exit.
     #[arg(long)]
     print_profile: bool,

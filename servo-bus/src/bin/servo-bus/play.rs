@@ -52,6 +52,7 @@ pub(crate) fn run(cli: &Cli, args: &PlayArgs) -> Result<(), Failure> {
         seconds: args.seconds,
         monitor_hz: args.monitor_hz,
         max_missed_reads: args.max_missed,
+        silent_after_s: args.silent_after_s,
         hold_s: args.hold_s,
         settle_s: args.settle_s,
     };
