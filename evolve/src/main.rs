@@ -9,7 +9,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use evolve::config::{Config, StrategyKind};
-use evolve::evaluator::{LocalEvaluator, Problem};
+use evolve::evaluator::{Evaluator, LocalEvaluator, Problem};
 use evolve::run::{Run, write_atomic};
 use evolve::validate::validate;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -25,7 +25,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 /// --resume; the result is exactly that of an uninterrupted run.
 ///
 /// Exit codes: 0 done (validation passed or disabled), 3 done but the best genome failed
-/// validation, 130 interrupted (resumable), 1 error, 2 bad usage.
+/// validation, 4 an MPI worker died or hung (resumable), 130 interrupted (resumable),
+/// 1 error, 2 bad usage.
 #[derive(Parser, Debug)]
 #[command(version, about, long_about)]
 struct Args {
@@ -68,6 +69,59 @@ struct Args {
     /// Machine-readable output: one JSON object per generation, then a summary object.
     #[arg(long)]
     json: bool,
+    /// Where episodes run: `local` (threads of this machine) or `mpi` (start with
+    /// `mpirun -np N` or `srun`: rank 0 searches, the other ranks evaluate; needs a build
+    /// with `--features mpi`). Results are identical.
+    #[arg(long, value_enum, default_value = "local")]
+    backend: BackendArg,
+    /// MPI: a worker that returns nothing for this long after it got a batch is lost and
+    /// the run stops, resumable (exit 4). Default: 120 s + 30 × the simulated seconds per
+    /// thread of the batch.
+    #[arg(long, value_name = "SECONDS", value_parser = positive_seconds)]
+    mpi_timeout: Option<f64>,
+    /// MPI: jobs per batch handed to a worker (default: the worker's thread count).
+    #[arg(long, value_name = "JOBS", value_parser = clap::value_parser!(u32).range(1..))]
+    mpi_batch: Option<u32>,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum BackendArg {
+    Local,
+    Mpi,
+}
+
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v < 1e9 => Ok(v),
+        _ => Err(format!("{s:?}: give a positive number of seconds")),
+    }
+}
+
+/// MPI, initialised, on rank 0; nothing without the feature.
+#[cfg(feature = "mpi")]
+type MpiSession = evolve::mpi::Mpi;
+#[cfg(not(feature = "mpi"))]
+type MpiSession = std::convert::Infallible;
+
+/// `--backend mpi`: workers serve here; rank 0 goes on to the run.
+#[cfg(feature = "mpi")]
+fn mpi_main(args: &Args) -> Result<ExitCode> {
+    let mpi = evolve::mpi::Mpi::init()?;
+    if mpi.is_root() {
+        return real_main(args, Some(mpi));
+    }
+    mpi.serve(args.threads)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(not(feature = "mpi"))]
+fn mpi_main(_: &Args) -> Result<ExitCode> {
+    eprintln!(
+        "evolve: --backend mpi: this evolve was built without MPI; build it with \
+         `cargo build --release -p evolve --features mpi` (needs an MPI library, libclang \
+         and pkg-config; see the MPI section of evolve/README.md)"
+    );
+    Ok(ExitCode::from(2))
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -142,7 +196,11 @@ fn open_run(args: &Args) -> Result<Run> {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    match real_main(&args) {
+    let result = match args.backend {
+        BackendArg::Local => real_main(&args, None),
+        BackendArg::Mpi => mpi_main(&args),
+    };
+    match result {
         Ok(code) => code,
         Err(e) => {
             eprintln!("evolve: error: {e:#}");
@@ -151,7 +209,7 @@ fn main() -> ExitCode {
     }
 }
 
-fn real_main(args: &Args) -> Result<ExitCode> {
+fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
     if args.print_default_config {
         print!("{}", Config::documented_default());
         return Ok(ExitCode::SUCCESS);
@@ -159,6 +217,31 @@ fn real_main(args: &Args) -> Result<ExitCode> {
     let mut run = open_run(args)?;
     let threads = args.threads.unwrap_or(run.config().run.threads);
     let evaluator = LocalEvaluator::new(Problem::from_config(run.config()), threads)?;
+    #[cfg(feature = "mpi")]
+    let mpi = match mpi {
+        Some(m) => {
+            let options = evolve::mpi::MpiOptions {
+                timeout: args.mpi_timeout.map(std::time::Duration::from_secs_f64),
+                batch: args.mpi_batch.map(|b| b as usize),
+            };
+            Some(m.evaluator(run.config(), options, threads)?)
+        }
+        None => None,
+    };
+    #[cfg(feature = "mpi")]
+    let (backend, placement): (&dyn Evaluator, String) = match &mpi {
+        Some(m) if m.workers() > 0 => (
+            m,
+            format!("{} MPI workers, {} threads", m.workers(), m.threads()),
+        ),
+        Some(m) => (m, format!("1 MPI rank, {} threads", m.threads())),
+        None => (&evaluator, format!("{} threads", evaluator.threads())),
+    };
+    #[cfg(not(feature = "mpi"))]
+    let (backend, placement): (&dyn Evaluator, String) = {
+        let _ = mpi;
+        (&evaluator, format!("{} threads", evaluator.threads()))
+    };
     let dir = run.dir().to_path_buf();
     let config = run.config().clone();
 
@@ -173,7 +256,7 @@ fn real_main(args: &Args) -> Result<ExitCode> {
     let human = !args.quiet && !args.json;
     if human {
         eprintln!(
-            "evolve: {} on {}, population {}, {} generations, seed {}, {} threads -> {}",
+            "evolve: {} on {}, population {}, {} generations, seed {}, {} -> {}",
             match config.search.strategy {
                 StrategyKind::Cmaes => "CMA-ES",
                 StrategyKind::Ga => "GA",
@@ -182,7 +265,7 @@ fn real_main(args: &Args) -> Result<ExitCode> {
             config.search.population,
             config.run.generations,
             config.run.seed,
-            evaluator.threads(),
+            placement,
             dir.display()
         );
         if run.state().generation > 0 {
@@ -215,7 +298,25 @@ fn real_main(args: &Args) -> Result<ExitCode> {
             );
             return Ok(ExitCode::from(130));
         }
-        let s = run.step(&evaluator)?;
+        let s = match run.step(backend) {
+            Ok(s) => s,
+            Err(e) => {
+                #[cfg(feature = "mpi")]
+                if let Some(m) = &mpi
+                    && let Some(code) = m.fault_exit_code()
+                {
+                    bar.abandon();
+                    eprintln!(
+                        "evolve: error: {e}\nevolve: generation {} did not finish; the checkpoint of \
+                         the one before is intact: continue with `evolve --resume {}` (any backend)",
+                        run.state().generation,
+                        dir.display()
+                    );
+                    m.abort(code);
+                }
+                return Err(e.into());
+            }
+        };
         let rate = (s.evaluations - evals0) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
         bar.set_position(s.generation + 1);
         let best = run.state().best.as_ref();
