@@ -325,18 +325,11 @@ pub struct Episode {
     next_net_update: u64,
     net_updates: u64,
     net_period_s: f64,
-    push_rng: ChaCha8Rng,
-    next_push_step: u64,
-    push_until_step: u64,
-    push_force: [f32; 3],
-    start_feet: [[f32; 3]; 2],
-    start_energy: f64,
+    pushes: Pushes,
+    odometry: Odometry,
     aborted: Option<AbortReason>,
     survived_s: f64,
     wall_s: f64,
-    torso: usize,
-    feet: [usize; 2],
-    foot_sole: [[f32; 3]; 2],
     recording: Option<(u64, Recording)>,
     profile: Option<Profile>,
 }
@@ -363,64 +356,9 @@ impl Episode {
     /// Resets the robot to its initial position (standing straight, all joints 0, on the
     /// floor) and sets the controller's starting pose as the servos' goal.
     pub fn new(genome: &Genome, cfg: &EpisodeConfig, seed: u64) -> Result<Episode, SimError> {
-        let ok = |c: bool, m| {
-            if c {
-                Ok(())
-            } else {
-                Err(SimError::BadEpisode(m))
-            }
-        };
-        ok(
-            cfg.duration_s.is_finite() && (0.0..=36_000.0).contains(&cfg.duration_s),
-            "duration must be in [0, 36000] s",
-        )?;
-        ok(
-            cfg.settle_s.is_finite() && (0.0..=60.0).contains(&cfg.settle_s),
-            "settle time must be in [0, 60] s",
-        )?;
-        let n = &cfg.noise;
-        ok(
-            n.push_mean_interval_s.is_finite()
-                && n.push_mean_interval_s >= 0.0
-                && n.push_force_n.0.is_finite()
-                && n.push_force_n.1.is_finite()
-                && n.push_force_n.0 <= n.push_force_n.1
-                && n.push_duration_s.is_finite()
-                && n.push_duration_s >= 0.0
-                && (0.0..1.0).contains(&n.servo_spread)
-                && (0.0..1.0).contains(&n.backlash_spread),
-            "noise settings out of range",
-        )?;
+        validate(cfg)?;
         let controller = BioloidController::new(genome, &BIOLOID_19)?;
-        let model = RobotModel::bioloid();
-
-        let mut sim = cfg.sim.clone();
-        if sim.rough_floor.is_none() {
-            if let Some((amplitude_m, cell_m)) = n.rough_floor {
-                sim.rough_floor = Some(RoughFloor {
-                    amplitude_m,
-                    cell_m,
-                    seed: 0,
-                });
-            }
-        }
-        if let Some(r) = sim.rough_floor.as_mut() {
-            r.seed = stream(seed, 3).next_u64();
-        }
-        let mut servo_rng = stream(seed, 1);
-        let params: Vec<Ax12Params> = (0..model.servos().len())
-            .map(|_| {
-                let mut p = Ax12Params::datasheet(sim.supply_v, sim.backlash_rad);
-                // A stronger or weaker motor: its resistance varies.
-                p.resistance_ohm /= spread(&mut servo_rng, n.servo_spread);
-                p.armature_kgm2 *= spread(&mut servo_rng, n.servo_spread);
-                p.coulomb_nm *= spread(&mut servo_rng, 4.0 * n.servo_spread);
-                p.viscous_nms *= spread(&mut servo_rng, 4.0 * n.servo_spread);
-                p.backlash_rad *= spread(&mut servo_rng, n.backlash_spread);
-                p
-            })
-            .collect();
-        let mut world = World::new(model, &sim, &params, 0.0005, false)?;
+        let (mut world, sim) = build_world(cfg, seed)?;
         let start = *controller.targets();
         for (k, t) in start.iter().enumerate() {
             if let Some(s) = world.servo_mut(k) {
@@ -430,15 +368,7 @@ impl Episode {
         let dt = f64::from(sim.dt_s);
         let settle_steps = (cfg.settle_s / dt).round() as u64;
         let run_steps = (cfg.duration_s / dt).round() as u64;
-        let torso = model.root_link();
-        let feet = [
-            model.link_index("r_foot").unwrap_or(torso),
-            model.link_index("l_foot").unwrap_or(torso),
-        ];
-        let mut push_rng = stream(seed, 2);
-        let next_push_step = next_push(&mut push_rng, n.push_mean_interval_s, dt, 0);
-        // The sole centre of each foot, in the foot frame (the foot box's bottom face).
-        let foot_sole = [[0.005, -0.004, -0.0322], [0.005, 0.004, -0.0322]];
+        let pushes = Pushes::new(&cfg.noise, seed, dt, settle_steps);
         let net_period_s = f64::from(controller.update_period_s());
         Ok(Episode {
             world,
@@ -451,18 +381,11 @@ impl Episode {
             next_net_update: 0,
             net_updates: 0,
             net_period_s,
-            push_rng,
-            next_push_step: settle_steps + next_push_step,
-            push_until_step: 0,
-            push_force: [0.0; 3],
-            start_feet: [[0.0; 3]; 2],
-            start_energy: 0.0,
+            pushes,
+            odometry: Odometry::new(),
             aborted: None,
             survived_s: 0.0,
             wall_s: 0.0,
-            torso,
-            feet,
-            foot_sole,
             recording: None,
             profile: None,
         })
@@ -506,13 +429,6 @@ impl Episode {
         self.phase == Phase::Done
     }
 
-    fn foot_positions(&self) -> [[f32; 3]; 2] {
-        [
-            self.world.link_point(self.feet[0], self.foot_sole[0]),
-            self.world.link_point(self.feet[1], self.foot_sole[1]),
-        ]
-    }
-
     fn record_frame(&mut self) {
         let t = self.world.time_s();
         let poses: Vec<[f32; 7]> = (0..RobotModel::bioloid().link_names().len())
@@ -547,26 +463,7 @@ impl Episode {
         }
         // Pushes (only during the run).
         if self.phase == Phase::Run {
-            let step = self.world.steps();
-            if step >= self.next_push_step && self.cfg.noise.push_mean_interval_s > 0.0 {
-                let (lo, hi) = self.cfg.noise.push_force_n;
-                let mag = lo + (hi - lo) * uniform(&mut self.push_rng);
-                let ang = core::f32::consts::TAU * uniform(&mut self.push_rng);
-                self.push_force = [mag * ang.cos(), mag * ang.sin(), 0.0];
-                let dt = f64::from(self.world.dt_s());
-                self.push_until_step =
-                    step + ((f64::from(self.cfg.noise.push_duration_s) / dt).round() as u64).max(1);
-                self.next_push_step = self.push_until_step
-                    + next_push(
-                        &mut self.push_rng,
-                        self.cfg.noise.push_mean_interval_s,
-                        dt,
-                        0,
-                    );
-            }
-            if step < self.push_until_step {
-                self.world.push_link(self.torso, self.push_force);
-            }
+            self.pushes.apply(&mut self.world, self.odometry.torso);
         }
         let tw = self.profile.map(|_| Instant::now());
         self.world.step();
@@ -600,8 +497,7 @@ impl Episode {
     }
 
     fn start_run(&mut self) {
-        self.start_feet = self.foot_positions();
-        self.start_energy = self.world.energy_j();
+        self.odometry.start(&self.world);
         self.phase = Phase::Run;
         self.run_step = 0;
         self.next_net_update = 0;
@@ -624,11 +520,196 @@ impl Episode {
     }
 
     fn abort_reason(&self) -> Option<AbortReason> {
-        if !self.world.is_finite() {
+        self.odometry.abort_reason(&self.world, &self.cfg.abort)
+    }
+
+    /// Steps until the run ends; returns the metrics.
+    pub fn run_to_end(&mut self) -> Metrics {
+        let t = Instant::now();
+        while self.phase != Phase::Done {
+            self.step();
+        }
+        self.wall_s += t.elapsed().as_secs_f64();
+        self.metrics()
+    }
+
+    /// The metrics so far (final once [`Episode::is_done`]).
+    pub fn metrics(&self) -> Metrics {
+        let survived = if self.phase == Phase::Done {
+            self.survived_s
+        } else {
+            self.run_step as f64 * f64::from(self.world.dt_s())
+        };
+        self.odometry.metrics(
+            &self.world,
+            self.phase != Phase::Settle,
+            survived,
+            self.aborted,
+            self.wall_s,
+        )
+    }
+}
+
+/// Checks the ranges of an episode configuration that [`World::new`] does not check.
+pub(crate) fn validate(cfg: &EpisodeConfig) -> Result<(), SimError> {
+    let ok = |c: bool, m| {
+        if c {
+            Ok(())
+        } else {
+            Err(SimError::BadEpisode(m))
+        }
+    };
+    ok(
+        cfg.duration_s.is_finite() && (0.0..=36_000.0).contains(&cfg.duration_s),
+        "duration must be in [0, 36000] s",
+    )?;
+    ok(
+        cfg.settle_s.is_finite() && (0.0..=60.0).contains(&cfg.settle_s),
+        "settle time must be in [0, 60] s",
+    )?;
+    let n = &cfg.noise;
+    ok(
+        n.push_mean_interval_s.is_finite()
+            && n.push_mean_interval_s >= 0.0
+            && n.push_force_n.0.is_finite()
+            && n.push_force_n.1.is_finite()
+            && n.push_force_n.0 <= n.push_force_n.1
+            && n.push_duration_s.is_finite()
+            && n.push_duration_s >= 0.0
+            && (0.0..1.0).contains(&n.servo_spread)
+            && (0.0..1.0).contains(&n.backlash_spread),
+        "noise settings out of range",
+    )
+}
+
+/// The episode's world for a seed: the robot standing straight (all joints 0) with its soles
+/// 0.5 mm above the floor, servos spread by the seed's servo stream, the floor from its floor
+/// stream. Returns the world and the simulation settings it was built with.
+pub(crate) fn build_world(cfg: &EpisodeConfig, seed: u64) -> Result<(World, SimConfig), SimError> {
+    let model = RobotModel::bioloid();
+    let n = &cfg.noise;
+    let mut sim = cfg.sim.clone();
+    if sim.rough_floor.is_none() {
+        if let Some((amplitude_m, cell_m)) = n.rough_floor {
+            sim.rough_floor = Some(RoughFloor {
+                amplitude_m,
+                cell_m,
+                seed: 0,
+            });
+        }
+    }
+    if let Some(r) = sim.rough_floor.as_mut() {
+        r.seed = stream(seed, 3).next_u64();
+    }
+    let mut servo_rng = stream(seed, 1);
+    let params: Vec<Ax12Params> = (0..model.servos().len())
+        .map(|_| {
+            let mut p = Ax12Params::datasheet(sim.supply_v, sim.backlash_rad);
+            // A stronger or weaker motor: its resistance varies.
+            p.resistance_ohm /= spread(&mut servo_rng, n.servo_spread);
+            p.armature_kgm2 *= spread(&mut servo_rng, n.servo_spread);
+            p.coulomb_nm *= spread(&mut servo_rng, 4.0 * n.servo_spread);
+            p.viscous_nms *= spread(&mut servo_rng, 4.0 * n.servo_spread);
+            p.backlash_rad *= spread(&mut servo_rng, n.backlash_spread);
+            p
+        })
+        .collect();
+    let world = World::new(model, &sim, &params, 0.0005, false)?;
+    Ok((world, sim))
+}
+
+/// The seeded pushes on the torso during a run (a Poisson process from the seed's push
+/// stream), scheduled in physics steps.
+#[derive(Clone, Debug)]
+pub(crate) struct Pushes {
+    noise: NoiseConfig,
+    rng: ChaCha8Rng,
+    dt: f64,
+    next_step: u64,
+    until_step: u64,
+    force: [f32; 3],
+}
+
+impl Pushes {
+    /// The pushes of `seed`, the first one due after `start_step` plus a random interval.
+    pub(crate) fn new(noise: &NoiseConfig, seed: u64, dt: f64, start_step: u64) -> Pushes {
+        let mut rng = stream(seed, 2);
+        let first = next_push(&mut rng, noise.push_mean_interval_s, dt, 0);
+        Pushes {
+            noise: *noise,
+            rng,
+            dt,
+            next_step: start_step + first,
+            until_step: 0,
+            force: [0.0; 3],
+        }
+    }
+
+    /// Starts, continues or ends a push before the world's next step.
+    pub(crate) fn apply(&mut self, world: &mut World, torso: usize) {
+        let step = world.steps();
+        if step >= self.next_step && self.noise.push_mean_interval_s > 0.0 {
+            let (lo, hi) = self.noise.push_force_n;
+            let mag = lo + (hi - lo) * uniform(&mut self.rng);
+            let ang = core::f32::consts::TAU * uniform(&mut self.rng);
+            self.force = [mag * ang.cos(), mag * ang.sin(), 0.0];
+            self.until_step = step
+                + ((f64::from(self.noise.push_duration_s) / self.dt).round() as u64).max(1);
+            self.next_step = self.until_step
+                + next_push(&mut self.rng, self.noise.push_mean_interval_s, self.dt, 0);
+        }
+        if step < self.until_step {
+            world.push_link(torso, self.force);
+        }
+    }
+}
+
+/// Where a run started and how far it got: the paper's fitness and distance, the abort
+/// checks. Shared by [`Episode`] and the bus-driven robot of [`crate::serve`].
+#[derive(Clone, Debug)]
+pub(crate) struct Odometry {
+    pub(crate) torso: usize,
+    feet: [usize; 2],
+    foot_sole: [[f32; 3]; 2],
+    start_feet: [[f32; 3]; 2],
+    start_energy: f64,
+}
+
+impl Odometry {
+    pub(crate) fn new() -> Odometry {
+        let model = RobotModel::bioloid();
+        let torso = model.root_link();
+        Odometry {
+            torso,
+            feet: [
+                model.link_index("r_foot").unwrap_or(torso),
+                model.link_index("l_foot").unwrap_or(torso),
+            ],
+            // The sole centre of each foot, in the foot frame (the foot box's bottom face).
+            foot_sole: [[0.005, -0.004, -0.0322], [0.005, 0.004, -0.0322]],
+            start_feet: [[0.0; 3]; 2],
+            start_energy: 0.0,
+        }
+    }
+
+    fn foot_positions(&self, world: &World) -> [[f32; 3]; 2] {
+        [
+            world.link_point(self.feet[0], self.foot_sole[0]),
+            world.link_point(self.feet[1], self.foot_sole[1]),
+        ]
+    }
+
+    /// Marks the start of the run: feet and energy so far.
+    pub(crate) fn start(&mut self, world: &World) {
+        self.start_feet = self.foot_positions(world);
+        self.start_energy = world.energy_j();
+    }
+
+    pub(crate) fn abort_reason(&self, world: &World, a: &AbortThresholds) -> Option<AbortReason> {
+        if !world.is_finite() {
             return Some(AbortReason::Unstable);
         }
-        let a = &self.cfg.abort;
-        let (p, q) = self.world.link_pose(self.torso);
+        let (p, q) = world.link_pose(self.torso);
         if p[2] < a.min_torso_height_m {
             return Some(AbortReason::TorsoLow);
         }
@@ -638,7 +719,7 @@ impl Episode {
         if zz < a.max_tilt_rad.cos() {
             return Some(AbortReason::TorsoTilt);
         }
-        let feet = self.foot_positions();
+        let feet = self.foot_positions(world);
         let lateral =
             0.5 * (feet[0][1] + feet[1][1]) - 0.5 * (self.start_feet[0][1] + self.start_feet[1][1]);
         if lateral.abs() > a.max_lateral_m {
@@ -654,26 +735,17 @@ impl Episode {
         None
     }
 
-    /// Steps until the run ends; returns the metrics.
-    pub fn run_to_end(&mut self) -> Metrics {
-        let t = Instant::now();
-        while self.phase != Phase::Done {
-            self.step();
-        }
-        self.wall_s += t.elapsed().as_secs_f64();
-        self.metrics()
-    }
-
-    /// The metrics so far (final once [`Episode::is_done`]).
-    pub fn metrics(&self) -> Metrics {
-        let feet = if self.phase == Phase::Settle {
-            self.start_feet
-        } else {
-            self.foot_positions()
-        };
-        let (d, lat) = if self.phase == Phase::Settle {
-            ([0.0f64; 2], 0.0)
-        } else {
+    /// The metrics of a run that started (`started`) and lasted `survived` s so far.
+    pub(crate) fn metrics(
+        &self,
+        world: &World,
+        started: bool,
+        survived: f64,
+        aborted: Option<AbortReason>,
+        wall_s: f64,
+    ) -> Metrics {
+        let (d, lat) = if started {
+            let feet = self.foot_positions(world);
             let d = [
                 f64::from(feet[0][0]) - f64::from(self.start_feet[0][0]),
                 f64::from(feet[1][0]) - f64::from(self.start_feet[1][0]),
@@ -681,11 +753,8 @@ impl Episode {
             let lat = 0.5 * (f64::from(feet[0][1]) + f64::from(feet[1][1]))
                 - 0.5 * (f64::from(self.start_feet[0][1]) + f64::from(self.start_feet[1][1]));
             (d, lat)
-        };
-        let survived = if self.phase == Phase::Done {
-            self.survived_s
         } else {
-            self.run_step as f64 * f64::from(self.world.dt_s())
+            ([0.0f64; 2], 0.0)
         };
         let distance = 0.5 * (d[0] + d[1]);
         Metrics {
@@ -697,13 +766,13 @@ impl Episode {
                 0.0
             },
             survived_s: survived,
-            aborted: self.aborted,
-            sim_steps: self.world.steps(),
-            wall_s: self.wall_s,
-            energy_j: self.world.energy_j() - self.start_energy,
-            mean_torque_nm: self.world.mean_abs_torque_nm(),
+            aborted,
+            sim_steps: world.steps(),
+            wall_s,
+            energy_j: world.energy_j() - self.start_energy,
+            mean_torque_nm: world.mean_abs_torque_nm(),
             lateral_m: lat,
-            gear_impacts: self.world.engagements(),
+            gear_impacts: world.engagements(),
         }
     }
 }
