@@ -164,7 +164,7 @@ impl Default for RunConfig {
     fn default() -> Self {
         RunConfig {
             seed: 1,
-            generations: 60,
+            generations: 200,
             max_evaluations: 0,
             threads: 0,
         }
@@ -198,7 +198,7 @@ impl Default for GaConfig {
 impl Default for CmaesConfig {
     fn default() -> Self {
         CmaesConfig {
-            sigma0: 0.3,
+            sigma0: 0.1,
             oscillator_scale: 0.1,
             max_restarts: 4,
             tol_x: 1e-9,
@@ -210,11 +210,11 @@ impl Default for CmaesConfig {
 impl Default for FitnessConfig {
     fn default() -> Self {
         FitnessConfig {
-            seeds_per_genome: 1,
+            seeds_per_genome: 2,
             aggregate: Aggregate::Mean,
-            episode_start_s: 10.0,
+            episode_start_s: 5.0,
             episode_end_s: 20.0,
-            episode_ramp_generations: 30,
+            episode_ramp_generations: 60,
             noise: Noise::Paper,
             backlash_deg: 1.0,
         }
@@ -374,7 +374,7 @@ const DEFAULT_CONFIG_DOC: &str = r#"# evolve configuration. Every key is optiona
 
 [run]
 seed = 1               # master seed; every random number derives from it
-generations = 60       # generations to run
+generations = 200      # generations to run (about 10 min on 2 cores)
 max_evaluations = 0    # stop after this many episodes (0 = no limit)
 threads = 0            # local evaluator threads (0 = one per core); results do not depend on it
 
@@ -393,18 +393,18 @@ mutation_decay = 0.98  # scheduled step factor per generation (when not self-ada
 min_sigma = 1e-6       # lower bound of the step
 
 [cmaes]
-sigma0 = 0.3                 # initial step size
+sigma0 = 0.1                 # initial step size
 oscillator_scale = 0.1       # initial spread of the 4 oscillator weights relative to the rest
 max_restarts = 4             # IPOP restarts (each doubles the population)
 tol_x = 1e-9                 # restart when the search distribution is this narrow
 stagnation_generations = 40  # restart after this many generations without improvement
 
 [fitness]
-seeds_per_genome = 1         # noise seeds (episodes) per genome
+seeds_per_genome = 2         # noise seeds (episodes) per genome
 aggregate = "mean"           # "mean" or "min" over those episodes
-episode_start_s = 10.0       # episode length in generation 0, simulated seconds
+episode_start_s = 5.0        # episode length in generation 0, simulated seconds
 episode_end_s = 20.0         # episode length after the ramp
-episode_ramp_generations = 30
+episode_ramp_generations = 60
 noise = "paper"              # "none", "paper" or "strong"
 backlash_deg = 1.0           # gear backlash of every servo, degrees
 
@@ -473,9 +473,9 @@ mod tests {
     #[test]
     fn episode_schedule_ramps_linearly() {
         let c = Config::default();
-        assert_eq!(c.episode_seconds(0), 10.0);
-        assert_eq!(c.episode_seconds(15), 15.0);
-        assert_eq!(c.episode_seconds(30), 20.0);
+        assert_eq!(c.episode_seconds(0), 5.0);
+        assert_eq!(c.episode_seconds(30), 12.5);
+        assert_eq!(c.episode_seconds(60), 20.0);
         assert_eq!(c.episode_seconds(1000), 20.0);
     }
 }

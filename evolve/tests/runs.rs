@@ -200,3 +200,12 @@ fn default_config_is_printed_and_parses() {
     let text = String::from_utf8(out.stdout).unwrap();
     assert_eq!(Config::from_toml(&text).unwrap(), Config::default());
 }
+
+#[test]
+fn the_committed_walker_came_from_the_default_configuration() {
+    // README: `cargo run --release -p evolve` reproduces examples/walker.json.
+    let text = include_str!("../examples/walker-config.toml");
+    assert_eq!(Config::from_toml(text).unwrap(), Config::default());
+    let g = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+    assert_eq!(g.layout_id(), controller::BIOLOID_19.fingerprint());
+}
