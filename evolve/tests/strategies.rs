@@ -20,6 +20,8 @@ fn solve(
     c.run.generations = 1_000_000;
     c.run.max_evaluations = max_evals;
     c.validate.enabled = false;
+    // Test functions are deterministic: one evaluation per genome.
+    c.fitness.seeds_per_genome = 1;
     c.cmaes.sigma0 = 0.5;
     c.cmaes.max_restarts = 2;
     c.ga.mutation_sigma = 0.3;
