@@ -27,6 +27,16 @@ qemu-system-arm --version | head -n 1
 # Firmware crates are their own workspaces (Cortex-M only).
 firmware=(firmware/qemu-trace)
 
+# The MPI backend of evolve (feature `mpi`) needs an MPI library, and bindgen needs libclang.
+mpi_pkgs=(libopenmpi-dev openmpi-bin libclang-dev pkg-config)
+if ! dpkg -s "${mpi_pkgs[@]}" >/dev/null 2>&1; then
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq
+    apt-get install -y -qq "${mpi_pkgs[@]}" >/dev/null
+fi
+# OpenMPI refuses to run as root without these; CI runs as root on 2 cores.
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_base_oversubscribe=1
+
 step "cargo fmt --check"
 cargo fmt --all --check
 for fw in "${firmware[@]}"; do
@@ -36,6 +46,7 @@ done
 step "cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 cargo clippy -p controller --all-targets --features micromath --locked -- -D warnings
+cargo clippy -p evolve --features mpi --all-targets --locked -- -D warnings
 for fw in "${firmware[@]}"; do
     (cd "$fw" && cargo clippy --release --locked -- -D warnings)
 done
@@ -44,12 +55,19 @@ step "cargo test --workspace (includes the QEMU firmware test)"
 cargo test --workspace --locked
 cargo test -p controller --features micromath --locked
 
+step "evolve over MPI: 1, 3 and 4 ranks against the local backend, worker faults"
+cargo test -p evolve --features mpi --locked --lib --test mpi
+
 if [ "$quick" = 0 ]; then
     step "no_std builds, per package, no default features"
     for target in thumbv6m-none-eabi thumbv7em-none-eabihf; do
         cargo build -p controller --no-default-features --target "$target" --locked
         cargo build -p controller --no-default-features --features micromath --target "$target" --locked
+        cargo build -p servo-bus --no-default-features --target "$target" --locked
     done
+
+    step "fuzz target builds (servo-bus/fuzz, its own workspace; running it needs nightly, see servo-bus/README.md)"
+    (cd servo-bus/fuzz && cargo check)
 
     step "cargo doc -D warnings"
     RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
