@@ -653,8 +653,8 @@ impl Pushes {
             let mag = lo + (hi - lo) * uniform(&mut self.rng);
             let ang = core::f32::consts::TAU * uniform(&mut self.rng);
             self.force = [mag * ang.cos(), mag * ang.sin(), 0.0];
-            self.until_step = step
-                + ((f64::from(self.noise.push_duration_s) / self.dt).round() as u64).max(1);
+            self.until_step =
+                step + ((f64::from(self.noise.push_duration_s) / self.dt).round() as u64).max(1);
             self.next_step = self.until_step
                 + next_push(&mut self.rng, self.noise.push_mean_interval_s, self.dt, 0);
         }

@@ -8,6 +8,7 @@ pub mod gaits;
 pub mod model;
 pub mod record;
 pub mod rig;
+pub mod serve;
 pub mod servo;
 pub mod world;
 
@@ -17,5 +18,6 @@ pub use episode::{
 };
 pub use model::{ModelError, RobotModel};
 pub use record::Recording;
+pub use serve::{ServePhase, SimPlant};
 pub use servo::{Ax12, Ax12Params, Ax12Registers};
 pub use world::{SimConfig, World, WorldError};

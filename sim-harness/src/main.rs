@@ -29,8 +29,11 @@ use sim_harness::{
 ///   sim-harness run --genome best.json --record walk.json && sim-harness filmstrip --record walk.json --out strip.png
 ///   sim-harness validate --genome best.json --seeds 10
 ///   sim-harness bench
+///   sim-harness serve --link /tmp/robot --speedup 4 --seconds 20 &
+///   servo-bus --port /tmp/robot play --genome best.json --speedup 4 --seconds 20
 ///
-/// Exit codes: 0 success (validate: robust), 1 validate verdict "not robust", 2 bad input.
+/// Exit codes: 0 success (validate: robust), 1 validate verdict "not robust" (serve: no
+/// run was served, or the pty failed), 2 bad input.
 #[derive(Parser, Debug)]
 #[command(name = "sim-harness", version, verbatim_doc_comment)]
 struct Cli {
@@ -48,6 +51,20 @@ enum Command {
     Filmstrip(FilmstripArgs),
     /// Time full episodes (with backlash) on one thread and say where the time goes.
     Bench(BenchArgs),
+    /// Put the robot behind a virtual AX-12 bus on a pseudo-terminal, for `servo-bus play`.
+    ///
+    /// Prints the pty's path (with --json, a JSON line with "pty" and "link"), then serves
+    /// until every servo's torque has gone off again (the player's safe stop) or Ctrl-C, and
+    /// prints the run's metrics (one JSON object with --json).
+    ///
+    /// The robot is held standing straight, physics stopped, until the last servo's torque
+    /// goes on. The player's gait has begun when it changes the servos' Moving Speed after
+    /// its ramp (play restores its profile's speed right before the gait); the run is
+    /// measured from --start-delay later (play's first gait write repeats the held pose)
+    /// until --seconds, a fall or torque off, like `sim-harness run`'s. Give the player the
+    /// same --speedup: both sides scale time by it.
+    #[command(verbatim_doc_comment)]
+    Serve(ServeArgs),
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -127,9 +144,6 @@ struct SimArgs {
     /// Floor friction coefficient.
     #[arg(long, default_value_t = 0.8)]
     friction: f32,
-    /// Time to adopt the starting pose before the run, s.
-    #[arg(long, value_name = "S", default_value_t = 1.0)]
-    settle: f64,
     /// Apply the compliance slope as an implicit joint spring instead of an explicit torque
     /// held over each step (an experiment; see the README).
     #[arg(long)]
@@ -137,10 +151,10 @@ struct SimArgs {
 }
 
 impl SimArgs {
-    fn config(&self, seconds: f64) -> EpisodeConfig {
+    fn config(&self, seconds: f64, settle_s: f64) -> EpisodeConfig {
         let mut c = EpisodeConfig::with_noise(self.noise.into());
         c.duration_s = seconds;
-        c.settle_s = self.settle;
+        c.settle_s = settle_s;
         c.sim.backlash_rad = self.backlash_deg.to_radians();
         c.sim.dt_s = self.dt_ms / 1000.0;
         c.sim.supply_v = self.voltage;
@@ -160,6 +174,9 @@ struct RunArgs {
     /// Noise seed.
     #[arg(long, value_name = "N", default_value_t = 0)]
     seed: u64,
+    /// Time to adopt the starting pose before the run, s.
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    settle: f64,
     #[command(flatten)]
     sim: SimArgs,
     /// Print one JSON object instead of text.
@@ -189,9 +206,42 @@ struct ValidateArgs {
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "N")]
     threads: Option<usize>,
+    /// Time to adopt the starting pose before the run, s.
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    settle: f64,
     #[command(flatten)]
     sim: SimArgs,
     /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug)]
+struct ServeArgs {
+    /// Make PATH a symlink to the pty (replaced if it already is a symlink, removed on exit).
+    #[arg(long, value_name = "PATH")]
+    link: PathBuf,
+    /// Run the physics this many times faster than the bus clock; the player must use the
+    /// same factor (`servo-bus play --speedup F`).
+    #[arg(long, value_name = "F", default_value_t = 1.0)]
+    speedup: f64,
+    /// End the measured run after this many seconds of robot time (default: at torque off).
+    #[arg(long, value_name = "S")]
+    seconds: Option<f64>,
+    /// Start the run this long (robot time) after the player's gait begins. `play`'s first
+    /// gait write repeats the pose it holds; one net period (0.1 s at the paper's 10 Hz)
+    /// lines the run up with `sim-harness run`.
+    #[arg(long, value_name = "S", default_value_t = 0.1)]
+    start_delay: f64,
+    /// Noise seed.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    seed: u64,
+    /// The servos' Baud Rate register, bit/s (the player's --baud).
+    #[arg(long, value_name = "BPS", default_value_t = 1_000_000)]
+    baud: u32,
+    #[command(flatten)]
+    sim: SimArgs,
+    /// Print JSON lines instead of text.
     #[arg(long)]
     json: bool,
 }
@@ -220,6 +270,9 @@ struct BenchArgs {
     /// Genome (default: a paper-initial genome with seed 1, amplified ×40 so it moves).
     #[arg(long, value_name = "FILE")]
     genome: Option<PathBuf>,
+    /// Time to adopt the starting pose before the run, s.
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    settle: f64,
     #[command(flatten)]
     sim: SimArgs,
 }
@@ -231,6 +284,7 @@ fn main() -> ExitCode {
         Command::Validate(a) => cmd_validate(a),
         Command::Filmstrip(a) => cmd_filmstrip(a),
         Command::Bench(a) => cmd_bench(a),
+        Command::Serve(a) => cmd_serve(a),
     };
     match r {
         Ok(code) => code,
@@ -276,7 +330,7 @@ fn print_metrics(m: &Metrics) {
 
 fn cmd_run(a: RunArgs) -> Result<ExitCode> {
     let genome = a.genome.load()?;
-    let cfg = a.sim.config(a.seconds);
+    let cfg = a.sim.config(a.seconds, a.settle);
     let m = if let Some(path) = &a.record {
         if !(a.record_every.is_finite() && a.record_every > 0.0) {
             bail!("--record-every must be a positive number of seconds");
@@ -300,7 +354,7 @@ fn cmd_validate(a: ValidateArgs) -> Result<ExitCode> {
     if a.seeds == 0 {
         bail!("--seeds must be at least 1");
     }
-    let cfg = a.sim.config(a.seconds);
+    let cfg = a.sim.config(a.seconds, a.settle);
     // Check the config once before spending K episodes on it.
     Episode::new(&genome, &cfg, a.first_seed)?;
     let pool = rayon::ThreadPoolBuilder::new()
@@ -403,7 +457,7 @@ fn thread_cpu_s() -> Option<f64> {
 fn cmd_bench(a: BenchArgs) -> Result<ExitCode> {
     let cpu0 = thread_cpu_s();
     let genome = bench_genome(&a.genome)?;
-    let cfg = a.sim.config(a.seconds);
+    let cfg = a.sim.config(a.seconds, a.settle);
     println!(
         "bench: {} × {} s episodes, dt {} ms, backlash {}°, noise {:?}, one thread",
         a.episodes, a.seconds, a.sim.dt_ms, a.sim.backlash_deg, a.sim.noise
@@ -467,5 +521,96 @@ fn cmd_bench(a: BenchArgs) -> Result<ExitCode> {
     println!(
         "(inside rapier, perf shows the multibody mass matrix and its LU dominate: see README)"
     );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_serve(a: ServeArgs) -> Result<ExitCode> {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    use servo_bus::emulator::Emulator;
+    use servo_bus::virtual_bus::VirtualBus;
+    use sim_harness::serve::{ServeConfig, SimPlant};
+
+    let cfg = a.sim.config(0.0, 0.0);
+    let serve = ServeConfig {
+        speedup: a.speedup,
+        run_seconds: a.seconds,
+        start_delay_s: a.start_delay,
+    };
+    let mut plant = SimPlant::new(&cfg, a.seed, serve)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    plant.set_done_flag(Arc::clone(&stop));
+    let ids: Vec<u8> = (1..=19).collect();
+    if plant.num_servos() != ids.len() {
+        bail!("the robot has {} servos, not 19", plant.num_servos());
+    }
+    let bus = VirtualBus::new(&ids, plant).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut emu = match Emulator::open(bus) {
+        Ok(e) => e,
+        Err(e) => {
+            eprintln!("sim-harness: cannot open a pseudo-terminal: {e}");
+            return Ok(ExitCode::from(1));
+        }
+    };
+    emu.set_servo_baud(a.baud);
+    if let Ok(meta) = std::fs::symlink_metadata(&a.link) {
+        if !meta.file_type().is_symlink() {
+            bail!(
+                "{} exists and is not a symlink; not replacing it",
+                a.link.display()
+            );
+        }
+        std::fs::remove_file(&a.link)
+            .with_context(|| format!("cannot replace {}", a.link.display()))?;
+    }
+    std::os::unix::fs::symlink(emu.path(), &a.link)
+        .with_context(|| format!("cannot link {}", a.link.display()))?;
+    let flag = Arc::clone(&stop);
+    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+        .context("cannot catch Ctrl-C")?;
+    let path = emu.path().display().to_string();
+    if a.json {
+        println!(
+            "{}",
+            serde_json::json!({"pty": path, "link": a.link.display().to_string(), "speedup": a.speedup})
+        );
+    } else {
+        println!("{path}");
+        eprintln!(
+            "serving the simulated Bioloid (19 AX-12, IDs 1-19) on {path} (linked from {}), {}x real time; \
+             held until every servo has torque on; Ctrl-C to stop",
+            a.link.display(),
+            a.speedup
+        );
+    }
+    let _ = std::io::stdout().flush();
+    let served = emu.serve(&stop);
+    let _ = std::fs::remove_file(&a.link);
+    if let Err(e) = served {
+        eprintln!("sim-harness: the pty failed: {e}");
+        return Ok(ExitCode::from(1));
+    }
+    let plant = emu.bus_mut().plant_mut();
+    let Some(m) = plant.metrics() else {
+        eprintln!(
+            "sim-harness: no run was served (the player never started a gait; phase {:?})",
+            plant.phase()
+        );
+        return Ok(ExitCode::from(1));
+    };
+    let gap_ms = plant.longest_gap().as_secs_f64() * 1e3;
+    if a.json {
+        let mut v = serde_json::to_value(&m)?;
+        if let Some(o) = v.as_object_mut() {
+            o.insert("longest_bus_gap_ms".into(), serde_json::json!(gap_ms));
+        }
+        println!("{v}");
+    } else {
+        print_metrics(&m);
+        println!(
+            "bus gap      {gap_ms:.1} ms longest (bus time; goals may act this x speedup late)"
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }
