@@ -1,0 +1,398 @@
+//! The walking firmware (`firmware/walker`) on QEMU's lm3s6965evb, its UART0 on a Unix
+//! socket whose other end is this test: 19 AX-12As answering Protocol 1.0 and
+//! recording every packet. The goal positions the emulated Cortex-M3 puts on the wire
+//! must be, bit for bit, the ones the host computes for the same genome; a corrupt
+//! genome must be refused before a byte is sent; a servo error must bring a safe stop
+//! (the last goals again, then torque off).
+//!
+//! The peer is written out here (the integration tests depend only on `controller`):
+//! the goal rule is `servo_bus::startup::GoalLimits::goal` with the servos' factory
+//! angle limits 0..=1023, restated below as an independent oracle.
+
+use std::io::{Read, Write};
+use std::os::unix::net::UnixListener;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::thread;
+use std::time::Duration;
+
+use controller::{BIOLOID_19, BIOLOID_JOINTS, BioloidController, Genome, Joint};
+use integration_tests::{run_with_timeout, workspace_root};
+
+const PING: u8 = 0x01;
+const READ: u8 = 0x02;
+const WRITE: u8 = 0x03;
+const SYNC_WRITE: u8 = 0x83;
+const BROADCAST: u8 = 0xFE;
+const GOAL_POSITION: u8 = 30;
+const MOVING_SPEED: u8 = 32;
+const TORQUE_ENABLE: u8 = 24;
+/// Status error bit 5, Overload (AX-12A e-manual, status packet).
+const OVERLOAD: u8 = 1 << 5;
+
+/// One packet the firmware sent that this test cares about.
+#[derive(Clone, Debug, PartialEq)]
+enum Sent {
+    /// SYNC_WRITE Moving Speed, in layout order.
+    Speeds(Vec<u16>),
+    /// SYNC_WRITE Goal Position, in layout order.
+    Goals(Vec<u16>),
+    /// WRITE Torque Enable.
+    Torque { id: u8, on: bool },
+}
+
+/// An AX-12A's control table after a factory reset (e-manual, control table).
+fn factory_table(id: u8) -> [u8; 50] {
+    let mut t = [0u8; 50];
+    let mut put16 = |a: usize, v: u16| t[a..a + 2].copy_from_slice(&v.to_le_bytes());
+    put16(0, 12); // Model Number
+    put16(8, 1023); // CCW Angle Limit
+    put16(14, 1023); // Max Torque
+    put16(30, 512); // Goal Position
+    put16(34, 1023); // Torque Limit
+    put16(36, 512); // Present Position
+    put16(48, 32); // Punch
+    t[2] = 24; // Firmware Version
+    t[3] = id;
+    t[4] = 1; // Baud Rate: 1 Mbps
+    t[5] = 250; // Return Delay Time: 500 µs
+    t[11] = 70; // Temperature Limit
+    t[12] = 60; // Min Voltage Limit
+    t[13] = 140; // Max Voltage Limit
+    t[16] = 2; // Status Return Level: all
+    t[17] = 36; // Alarm LED
+    t[18] = 36; // Shutdown
+    t[26] = 1; // CW Compliance Margin
+    t[27] = 1;
+    t[28] = 32; // Compliance Slope
+    t[29] = 32;
+    t[42] = 120; // Present Voltage: 12.0 V
+    t[43] = 40; // Present Temperature
+    t
+}
+
+fn checksum(bytes: &[u8]) -> u8 {
+    !bytes.iter().fold(0u8, |s, b| s.wrapping_add(*b))
+}
+
+/// The servos' side of the bus: answers each instruction packet from `link` and
+/// records what it was sent, until the firmware hangs up. Servo `fault_id` starts
+/// reporting Overload after `fault_after` goal packets.
+fn serve(
+    mut link: impl Read + Write,
+    ids: &[u8],
+    fault: Option<(u8, usize)>,
+    goal_packets: &AtomicU32,
+) -> Vec<Sent> {
+    let mut tables: Vec<[u8; 50]> = ids.iter().map(|&id| factory_table(id)).collect();
+    let index = |id: u8| ids.iter().position(|&x| x == id);
+    let mut sent = Vec::new();
+    let mut rx = Vec::new();
+    let mut buf = [0u8; 256];
+    loop {
+        let n = match link.read(&mut buf) {
+            Ok(0) | Err(_) => return sent,
+            Ok(n) => n,
+        };
+        rx.extend_from_slice(&buf[..n]);
+        // Whole packets: FF FF ID LEN INSTR PARAMS… CHK, LEN = params + 2.
+        loop {
+            while rx.len() >= 2 && rx[..2] != [0xFF, 0xFF] {
+                rx.remove(0);
+            }
+            if rx.len() < 4 || rx.len() < 4 + usize::from(rx[3]) {
+                break;
+            }
+            let packet: Vec<u8> = rx.drain(..4 + usize::from(rx[3])).collect();
+            let (id, instr, params) = (packet[2], packet[4], &packet[5..packet.len() - 1]);
+            assert_eq!(
+                checksum(&packet[2..packet.len() - 1]),
+                packet[packet.len() - 1],
+                "bad checksum from the firmware: {packet:02x?}"
+            );
+            let faulty = fault.is_some_and(|(fid, after)| {
+                fid == id && goal_packets.load(Ordering::Relaxed) as usize >= after
+            });
+            let mut reply: Option<Vec<u8>> = None;
+            match instr {
+                PING => reply = Some(vec![]),
+                READ => {
+                    let (a, c) = (usize::from(params[0]), usize::from(params[1]));
+                    if let Some(k) = index(id) {
+                        reply = Some(tables[k][a..a + c].to_vec());
+                    }
+                }
+                WRITE => {
+                    let a = usize::from(params[0]);
+                    let data = &params[1..];
+                    if a == usize::from(TORQUE_ENABLE) {
+                        sent.push(Sent::Torque {
+                            id,
+                            on: data[0] != 0,
+                        });
+                    }
+                    let targets: Vec<usize> = if id == BROADCAST {
+                        (0..ids.len()).collect()
+                    } else {
+                        index(id).into_iter().collect()
+                    };
+                    for k in targets {
+                        tables[k][a..a + data.len()].copy_from_slice(data);
+                    }
+                    if id != BROADCAST {
+                        reply = Some(vec![]);
+                    }
+                }
+                SYNC_WRITE => {
+                    let (a, len) = (params[0], usize::from(params[1]));
+                    let mut values = vec![0u16; ids.len()];
+                    for block in params[2..].chunks(len + 1) {
+                        if let Some(k) = index(block[0]) {
+                            let d = &block[1..];
+                            tables[k][usize::from(a)..usize::from(a) + len].copy_from_slice(d);
+                            values[k] = u16::from_le_bytes([d[0], d[1]]);
+                            // The plant: a servo with torque on is where it is told.
+                            if a == GOAL_POSITION && tables[k][24] != 0 {
+                                tables[k][36] = d[0];
+                                tables[k][37] = d[1];
+                            }
+                        }
+                    }
+                    match a {
+                        GOAL_POSITION => {
+                            goal_packets.fetch_add(1, Ordering::Relaxed);
+                            sent.push(Sent::Goals(values));
+                        }
+                        MOVING_SPEED => sent.push(Sent::Speeds(values)),
+                        _ => {}
+                    }
+                }
+                _ => {}
+            }
+            if let (Some(params), true) = (reply, id != BROADCAST && index(id).is_some()) {
+                let error = if faulty { OVERLOAD } else { 0 };
+                let mut status = vec![0xFF, 0xFF, id, params.len() as u8 + 2, error];
+                status.extend_from_slice(&params);
+                status.push(checksum(&status[2..]));
+                if link.write_all(&status).is_err() {
+                    return sent;
+                }
+            }
+        }
+    }
+}
+
+/// `servo_bus::startup::GoalLimits` for a joint on a servo with angle limits
+/// 0..=1023, and its `goal`: the nearest tick, clamped to the ticks inside the range.
+fn goal_ticks(joint: &Joint, target_rad: f32) -> u16 {
+    const RAD_PER_TICK: f32 = 300.0 / 1024.0 * core::f32::consts::PI / 180.0;
+    let rad = |t: u16| (f32::from(t) - 512.0) * RAD_PER_TICK;
+    let min = (0..=1023u16)
+        .find(|&t| rad(t) >= joint.min_rad)
+        .expect("joint range");
+    let max = (0..=1023u16)
+        .rev()
+        .find(|&t| rad(t) <= joint.max_rad)
+        .expect("joint range");
+    let (lo, hi) = (rad(min), rad(max));
+    let r = if target_rad >= hi {
+        hi
+    } else if target_rad >= lo {
+        target_rad
+    } else {
+        lo
+    };
+    let ticks = r / RAD_PER_TICK + 512.0;
+    let nearest = if ticks.is_nan() || !(-0.5..1023.5).contains(&ticks) {
+        min
+    } else {
+        (ticks.max(0.0) + 0.5) as u16
+    };
+    nearest.clamp(min, max)
+}
+
+fn host_goals(targets: &[f32; BIOLOID_JOINTS]) -> Vec<u16> {
+    BIOLOID_19
+        .joints
+        .iter()
+        .zip(targets)
+        .map(|(j, &t)| goal_ticks(j, t))
+        .collect()
+}
+
+fn build_firmware(features: &[&str]) -> PathBuf {
+    let fw = workspace_root().join("firmware/walker");
+    // Each feature set in its own target dir, so the two builds do not evict each other.
+    let target = if features.is_empty() {
+        fw.join("target")
+    } else {
+        fw.join("target/corrupt")
+    };
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let mut cmd = Command::new(&cargo);
+    cmd.args(["build", "--release", "--quiet", "--bin", "walker-lm3s6965"]);
+    if !features.is_empty() {
+        cmd.args(["--features", &features.join(",")]);
+    }
+    let build = run_with_timeout(
+        cmd.current_dir(&fw)
+            .env("CARGO_TARGET_DIR", &target)
+            .env_remove("RUSTFLAGS"),
+        Duration::from_secs(900),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        build.status.success(),
+        "building the walker firmware failed (is the thumbv7m-none-eabi target installed?):\n{}",
+        String::from_utf8_lossy(&build.stderr)
+    );
+    target.join("thumbv7m-none-eabi/release/walker-lm3s6965")
+}
+
+/// Runs `elf` in QEMU with UART0 on a Unix socket served by [`serve`].
+fn run_in_qemu(elf: &Path, fault: Option<(u8, usize)>, name: &str) -> (Output, Vec<Sent>) {
+    let dir = std::env::temp_dir().join(format!("walker-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let sock = dir.join("uart0.sock");
+    let _ = std::fs::remove_file(&sock);
+    let listener = UnixListener::bind(&sock).expect("bind the UART socket");
+    let ids: Vec<u8> = BIOLOID_19.joints.iter().map(|j| j.servo_id).collect();
+    let peer = thread::spawn(move || {
+        let (link, _) = listener.accept().expect("QEMU connects to the UART socket");
+        serve(link, &ids, fault, &AtomicU32::new(0))
+    });
+    let out = run_with_timeout(
+        Command::new("qemu-system-arm")
+            .args(["-cpu", "cortex-m3", "-machine", "lm3s6965evb", "-nographic"])
+            .args(["-monitor", "none"])
+            .args(["-semihosting-config", "enable=on,target=native"])
+            .arg("-serial")
+            .arg(format!("unix:{}", sock.display()))
+            .arg("-kernel")
+            .arg(elf),
+        Duration::from_secs(120),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let sent = peer.join().expect("bus peer thread");
+    let _ = std::fs::remove_dir_all(&dir);
+    (out, sent)
+}
+
+fn golden_genome() -> Genome {
+    let json =
+        std::fs::read_to_string(workspace_root().join("controller/tests/golden/genome.json"))
+            .expect("golden genome.json");
+    Genome::from_json(&json).expect("golden genome parses")
+}
+
+/// The gait's goal packets: those after the Moving Speed write that ends the ramp.
+fn gait(sent: &[Sent]) -> Vec<Vec<u16>> {
+    let speed_writes: Vec<usize> = sent
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| matches!(s, Sent::Speeds(_)))
+        .map(|(i, _)| i)
+        .collect();
+    assert!(speed_writes.len() >= 2, "no ramp and gait speeds: {sent:?}");
+    sent[speed_writes[1]..]
+        .iter()
+        .filter_map(|s| match s {
+            Sent::Goals(g) => Some(g.clone()),
+            _ => None,
+        })
+        .collect()
+}
+
+fn torque_offs_after(sent: &[Sent], i: usize) -> Vec<u8> {
+    sent[i..]
+        .iter()
+        .filter_map(|s| match s {
+            Sent::Torque { id, on: false } => Some(*id),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn goals_on_the_wire_from_qemu_are_the_hosts_bit_for_bit() {
+    let elf = build_firmware(&[]);
+    let (out, sent) = run_in_qemu(&elf, None, "gait");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    print!("{stdout}");
+    assert!(
+        out.status.success(),
+        "firmware failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("checked 19 servos"), "{stdout}");
+
+    let g = golden_genome();
+    let mut c = BioloidController::new(&g, &BIOLOID_19).expect("golden genome fits");
+    let wire = gait(&sent);
+    // Step 0, 120 net updates, then the safe stop's repeat of the last goals.
+    assert_eq!(wire.len(), 122, "{stdout}");
+    assert_eq!(wire[0], host_goals(c.targets()), "step 0 differs");
+    for (n, goals) in wire[1..121].iter().enumerate() {
+        assert_eq!(*goals, host_goals(c.step()), "net update {} differs", n + 1);
+    }
+    assert_eq!(
+        wire[121], wire[120],
+        "safe stop does not hold the last goals"
+    );
+    let last_goals = sent.iter().rposition(|s| matches!(s, Sent::Goals(_)));
+    let offs = torque_offs_after(&sent, last_goals.expect("goals were sent"));
+    assert_eq!(offs.first(), Some(&BROADCAST), "no torque off broadcast");
+    assert_eq!(
+        offs.len(),
+        1 + BIOLOID_JOINTS,
+        "torque off per servo missing"
+    );
+    println!("121 goal packets x 19 servos: Cortex-M3 (QEMU lm3s6965evb) == host, bit for bit");
+}
+
+#[test]
+fn corrupt_embedded_genome_is_refused_before_the_bus_is_touched() {
+    let elf = build_firmware(&["corrupt-genome"]);
+    let (out, sent) = run_in_qemu(&elf, None, "corrupt");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    assert!(stdout.contains("embedded genome refused"), "{stdout}");
+    assert!(
+        sent.is_empty(),
+        "packets sent despite the corrupt genome: {sent:?}"
+    );
+}
+
+#[test]
+fn overload_on_a_servo_mid_gait_holds_then_torques_off() {
+    let elf = build_firmware(&[]);
+    // Servo 5 reports Overload from the 30th goal packet (ramp included) on; it is
+    // read once per sweep of the 19 servos.
+    let (out, sent) = run_in_qemu(&elf, Some((5, 30)), "overload");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    assert!(stdout.contains("ServoError"), "{stdout}");
+    let goals: Vec<usize> = sent
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| matches!(s, Sent::Goals(_)))
+        .map(|(i, _)| i)
+        .collect();
+    assert!(
+        goals.len() <= 30 + 19 + 1,
+        "the gait went on: {} goal packets",
+        goals.len()
+    );
+    let (hold, before) = (goals[goals.len() - 1], goals[goals.len() - 2]);
+    assert_eq!(
+        sent[hold], sent[before],
+        "the safe stop does not hold the last goals"
+    );
+    let offs = torque_offs_after(&sent, hold);
+    assert_eq!(
+        offs.first(),
+        Some(&BROADCAST),
+        "no torque off after the hold"
+    );
+}
