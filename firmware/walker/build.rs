@@ -1,12 +1,12 @@
-//! Puts memory.x where the linker finds it and the genome to embed in OUT_DIR: the
-//! golden genome unchanged, or with one byte flipped under the `corrupt-genome` feature.
+//! Puts the genome to embed in OUT_DIR (the golden genome unchanged, or with one byte
+//! flipped under the `corrupt-genome` feature) and, for the lm3s6965 board only, memory.x
+//! where the linker finds it (another board brings its own).
 use std::{env, fs, path::PathBuf};
 
 const GENOME: &str = "../../controller/tests/golden/genome.bin";
 
 fn main() {
     let out = PathBuf::from(env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
-    fs::copy("memory.x", out.join("memory.x")).expect("copy memory.x");
     let mut genome = fs::read(GENOME).expect("read the golden genome.bin");
     if env::var_os("CARGO_FEATURE_CORRUPT_GENOME").is_some() {
         // A gene byte in the middle: only the file's checksum can notice.
@@ -14,7 +14,10 @@ fn main() {
         genome[mid] ^= 0x01;
     }
     fs::write(out.join("genome.bin"), genome).expect("write genome.bin");
-    println!("cargo:rustc-link-search={}", out.display());
+    if env::var_os("CARGO_FEATURE_BOARD_LM3S6965").is_some() {
+        fs::copy("memory.x", out.join("memory.x")).expect("copy memory.x");
+        println!("cargo:rustc-link-search={}", out.display());
+    }
     println!("cargo:rerun-if-changed=memory.x");
     println!("cargo:rerun-if-changed={GENOME}");
 }

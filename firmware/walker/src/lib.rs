@@ -25,6 +25,13 @@
 #![no_std]
 #![warn(missing_docs)]
 
+#[cfg(feature = "systick")]
+pub mod systick;
+
+/// The genome, flashed unchanged: `controller/tests/golden/genome.bin`, or that file
+/// with one byte flipped under the `corrupt-genome` feature (see build.rs).
+pub static GENOME: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/genome.bin"));
+
 use core::fmt;
 
 use controller::{Controller, ControllerError, GenomeFile, GenomeFileError, JointLayout};

@@ -8,27 +8,20 @@
 #![no_main]
 
 use core::fmt::Write as _;
-use core::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use core::sync::atomic::{AtomicBool, Ordering};
 use core::time::Duration;
 
 use controller::BIOLOID_19;
-use cortex_m::peripheral::{SYST, syst::SystClkSource};
-use cortex_m_rt::{entry, exception};
+use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hio};
 use panic_semihosting as _;
-use servo_bus::{Bus, Config, Instant};
-use walker::{Event, Settings, Ticker};
-
-/// The genome, flashed unchanged (see build.rs: `controller/tests/golden/genome.bin`,
-/// or that file with one byte flipped under the `corrupt-genome` feature).
-static GENOME: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/genome.bin"));
+use servo_bus::{Bus, Config};
+use walker::{Event, Settings, systick};
 
 /// System clock after reset as QEMU models it: 5 ns × (SYSDIV + 1) with RCC's reset
 /// SYSDIV of 15, i.e. 80 ns, 12.5 MHz (QEMU hw/arm/stellaris.c,
 /// `ssys_calculate_system_clock`).
 const SYSCLK_HZ: u32 = 12_500_000;
-/// SysTick interrupts once a millisecond; finer time comes from its counter.
-const SYSTICK_RELOAD: u32 = SYSCLK_HZ / 1000 - 1;
 /// Net updates this board runs before a normal stop: a bounded run for QEMU.
 const NET_UPDATES: u32 = 120;
 
@@ -44,7 +37,7 @@ fn main() -> ! {
     let Some(core) = cortex_m::Peripherals::take() else {
         exit(false)
     };
-    clock::start(core.SYST);
+    systick::start(core.SYST, SYSCLK_HZ);
     let Some(uart) = uart0::Uart0::take() else {
         exit(false)
     };
@@ -55,15 +48,15 @@ fn main() -> ! {
         retries: 1,
         ..Config::default()
     };
-    let mut bus = Bus::new(uart, clock::now, config);
+    let mut bus = Bus::new(uart, systick::now, config);
     let settings = Settings {
         net_updates: Some(NET_UPDATES),
         ..Settings::default()
     };
-    let mut ticker = clock::SysTickTicker::new();
+    let mut ticker = systick::SysTickTicker::new();
     let result = walker::walk(
         &mut bus,
-        GENOME,
+        walker::GENOME,
         &BIOLOID_19,
         &settings,
         &mut ticker,
@@ -98,77 +91,6 @@ fn exit(ok: bool) -> ! {
     });
     loop {
         cortex_m::asm::wfi();
-    }
-}
-
-/// Time from SysTick: a millisecond count kept by its interrupt, refined by its
-/// down-counter. Wraps after 2³² ms (49 days).
-mod clock {
-    use super::*;
-
-    static MILLIS: AtomicU32 = AtomicU32::new(0);
-
-    #[exception]
-    fn SysTick() {
-        MILLIS.fetch_add(1, Ordering::Relaxed);
-    }
-
-    /// Starts the 1 kHz SysTick interrupt from the processor clock.
-    pub fn start(mut syst: SYST) {
-        syst.set_clock_source(SystClkSource::Core);
-        syst.set_reload(SYSTICK_RELOAD);
-        syst.clear_current();
-        syst.enable_interrupt();
-        syst.enable_counter();
-    }
-
-    /// Microseconds since [`start`].
-    pub fn now() -> Instant {
-        loop {
-            let before = MILLIS.load(Ordering::Relaxed);
-            let left = SYST::get_current();
-            // The interrupt came in between: the counter reloaded, read again.
-            if MILLIS.load(Ordering::Relaxed) != before {
-                continue;
-            }
-            let sub_us = (SYSTICK_RELOAD - left.min(SYSTICK_RELOAD)) / (SYSCLK_HZ / 1_000_000);
-            return Instant::from_micros(u64::from(before) * 1000 + u64::from(sub_us));
-        }
-    }
-
-    /// Deadlines every `1 / hz` seconds on the SysTick time base, sleeping (WFI)
-    /// until each; the SysTick interrupt wakes the core every millisecond.
-    pub struct SysTickTicker {
-        period_us: u64,
-        next: u64,
-    }
-
-    impl SysTickTicker {
-        pub fn new() -> Self {
-            SysTickTicker {
-                period_us: 20_000,
-                next: 0,
-            }
-        }
-    }
-
-    impl Ticker for SysTickTicker {
-        fn start(&mut self, hz: f32) {
-            let hz = if hz.is_finite() && hz > 0.0 { hz } else { 50.0 };
-            self.period_us = ((1e6 / hz) as u64).max(1);
-            self.next = now().total_micros() + self.period_us;
-        }
-
-        fn wait(&mut self) -> u32 {
-            let mut t = now().total_micros();
-            while t < self.next {
-                cortex_m::asm::wfi();
-                t = now().total_micros();
-            }
-            let late = ((t - self.next) / self.period_us) as u32;
-            self.next += self.period_us * (u64::from(late) + 1);
-            late
-        }
     }
 }
 

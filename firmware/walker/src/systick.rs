@@ -1,0 +1,87 @@
+//! A Cortex-M time base and net-rate ticker on SysTick, for any board: a millisecond
+//! count kept by the SysTick interrupt, refined by its down-counter. Wraps after 2³²
+//! ms (49 days). [`start`] once, then [`now`] is a [`servo_bus::Clock`] (a plain
+//! `fn() -> Instant`) and [`SysTickTicker`] paces the controller.
+
+use core::sync::atomic::{AtomicU32, Ordering};
+
+use cortex_m::peripheral::{SYST, syst::SystClkSource};
+use cortex_m_rt::exception;
+use servo_bus::Instant;
+
+use crate::Ticker;
+
+static MILLIS: AtomicU32 = AtomicU32::new(0);
+/// SysTick reload value, set by [`start`].
+static RELOAD: AtomicU32 = AtomicU32::new(0);
+/// Core clock cycles per microsecond, set by [`start`].
+static CYCLES_PER_US: AtomicU32 = AtomicU32::new(1);
+
+#[exception]
+fn SysTick() {
+    MILLIS.fetch_add(1, Ordering::Relaxed);
+}
+
+/// Starts the 1 kHz SysTick interrupt from the core clock of `core_hz` (at least
+/// 1 MHz; SysTick's 24-bit reload limits it to 16.7 GHz).
+pub fn start(mut syst: SYST, core_hz: u32) {
+    let reload = (core_hz / 1000).clamp(1000, 1 << 24) - 1;
+    RELOAD.store(reload, Ordering::Relaxed);
+    CYCLES_PER_US.store((core_hz / 1_000_000).max(1), Ordering::Relaxed);
+    syst.set_clock_source(SystClkSource::Core);
+    syst.set_reload(reload);
+    syst.clear_current();
+    syst.enable_interrupt();
+    syst.enable_counter();
+}
+
+/// Microseconds since [`start`].
+pub fn now() -> Instant {
+    let reload = RELOAD.load(Ordering::Relaxed);
+    let per_us = CYCLES_PER_US.load(Ordering::Relaxed);
+    loop {
+        let before = MILLIS.load(Ordering::Relaxed);
+        let left = SYST::get_current();
+        // The interrupt came in between: the counter reloaded, read again.
+        if MILLIS.load(Ordering::Relaxed) != before {
+            continue;
+        }
+        let sub_us = (reload - left.min(reload)) / per_us;
+        return Instant::from_micros(u64::from(before) * 1000 + u64::from(sub_us));
+    }
+}
+
+/// Deadlines every `1 / hz` seconds on the SysTick time base, sleeping (WFI) until
+/// each; the SysTick interrupt wakes the core every millisecond.
+#[derive(Debug, Default)]
+pub struct SysTickTicker {
+    period_us: u64,
+    next: u64,
+}
+
+impl SysTickTicker {
+    /// A ticker; [`Ticker::start`] sets its rate.
+    pub fn new() -> Self {
+        SysTickTicker::default()
+    }
+}
+
+impl Ticker for SysTickTicker {
+    fn start(&mut self, hz: f32) {
+        // The genome's net rate was validated; 50 Hz only guards a nonsense value.
+        let hz = if hz.is_finite() && hz > 0.0 { hz } else { 50.0 };
+        self.period_us = ((1e6 / hz) as u64).max(1);
+        self.next = now().total_micros() + self.period_us;
+    }
+
+    fn wait(&mut self) -> u32 {
+        let mut t = now().total_micros();
+        while t < self.next {
+            cortex_m::asm::wfi();
+            t = now().total_micros();
+        }
+        let late = ((t - self.next) / self.period_us.max(1)) as u32;
+        self.next += self.period_us.max(1) * (u64::from(late) + 1);
+        late
+    }
+}
