@@ -22,6 +22,7 @@
 //!
 //! Goals are [`GoalLimits::goal`] of the controller's targets, exactly as `play`
 //! computes them, so the wire carries the same ticks as the host player.
+#![doc = include_str!("../README.md")]
 #![no_std]
 #![warn(missing_docs)]
 
