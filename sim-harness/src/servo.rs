@@ -40,26 +40,24 @@ pub const DATASHEET_NO_LOAD_SPEED_RAD_S: f32 = 59.0 * 2.0 * PI / 60.0;
 /// The only supply voltage ROBOTIS publishes figures for, V.
 pub const DATASHEET_VOLTAGE_V: f32 = 12.0;
 
-/// Converts a joint angle to the nearest raw position, clamped to 0..=1023.
+/// Converts a joint angle to the nearest raw position, clamped to 0..=1023 (NaN lands on
+/// the centre).
+///
+/// This is `servo_bus`'s conversion, so a goal quantises to the same tick whether it is
+/// sent over a real or virtual bus by `servo-bus play` or set here by an episode.
 pub fn rad_to_raw(rad: f32) -> u16 {
-    let raw = f32::from(POSITION_CENTRE_RAW) + rad * POSITION_UNITS_PER_RAD;
-    // NaN compares false everywhere and lands on the centre; written out to avoid clamp's
-    // panics and NaN propagation.
-    let raw = if raw >= f32::from(RAW_MAX) {
-        f32::from(RAW_MAX)
-    } else if raw >= 0.0 {
-        raw
-    } else if raw < 0.0 {
-        0.0
-    } else {
-        f32::from(POSITION_CENTRE_RAW)
-    };
-    (raw + 0.5) as u16
+    use servo_bus::registers::PositionTicks;
+    match PositionTicks::from_radians(rad) {
+        Some(t) => t.0,
+        None if rad.is_nan() => POSITION_CENTRE_RAW,
+        None if rad > 0.0 => RAW_MAX,
+        None => 0,
+    }
 }
 
-/// Converts a raw position to a joint angle.
+/// Converts a raw position to a joint angle (`servo_bus`'s conversion).
 pub fn raw_to_rad(raw: u16) -> f32 {
-    (f32::from(raw) - f32::from(POSITION_CENTRE_RAW)) / POSITION_UNITS_PER_RAD
+    servo_bus::registers::PositionTicks(raw).to_radians()
 }
 
 /// The effective compliance slope of a register value: the e-manual's 7 steps
