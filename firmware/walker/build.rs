@@ -1,5 +1,6 @@
-//! Puts the genome to embed in OUT_DIR (the golden genome unchanged, or with one byte
-//! flipped under the `corrupt-genome` feature) and, for the lm3s6965 board only, memory.x
+//! Puts the genome to embed in OUT_DIR (the golden genome, or the file named by the
+//! `WALKER_GENOME` environment variable, binary or JSON; with one byte flipped under the
+//! `corrupt-genome` feature) and, for the lm3s6965 board only, memory.x
 //! where the linker finds it (another board brings its own).
 use std::{env, fs, path::PathBuf};
 
@@ -7,7 +8,14 @@ const GENOME: &str = "../../controller/tests/golden/genome.bin";
 
 fn main() {
     let out = PathBuf::from(env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
-    let mut genome = fs::read(GENOME).expect("read the golden genome.bin");
+    let path = env::var("WALKER_GENOME").unwrap_or_else(|_| GENOME.into());
+    let mut genome = fs::read(&path).unwrap_or_else(|e| panic!("read genome {path}: {e}"));
+    if genome.first() == Some(&b'{') {
+        let json = String::from_utf8(genome).expect("a JSON genome is UTF-8");
+        let g =
+            controller::Genome::from_json(&json).unwrap_or_else(|e| panic!("genome {path}: {e}"));
+        genome = controller::GenomeFile::emit(&g).to_vec();
+    }
     if env::var_os("CARGO_FEATURE_CORRUPT_GENOME").is_some() {
         // A gene byte in the middle: only the file's checksum can notice.
         let mid = genome.len() / 2;
@@ -19,5 +27,6 @@ fn main() {
         println!("cargo:rustc-link-search={}", out.display());
     }
     println!("cargo:rerun-if-changed=memory.x");
-    println!("cargo:rerun-if-changed={GENOME}");
+    println!("cargo:rerun-if-changed={path}");
+    println!("cargo:rerun-if-env-changed=WALKER_GENOME");
 }

@@ -56,8 +56,9 @@ pub struct Settings {
     pub profile: Profile,
     /// Net updates to run before a normal stop; `None` runs until a fault.
     pub net_updates: Option<u32>,
-    /// Ticks step 0 is held after the ramp before the gait starts.
-    pub settle_ticks: u32,
+    /// How long step 0 is held after the ramp before the gait starts, seconds
+    /// (rounded up to whole ticks; `servo-bus play`'s default, 0.5 s).
+    pub settle_s: f32,
     /// How long the last goals are held before torque off at a safe stop, seconds
     /// (rounded up to whole ticks of the net rate).
     pub hold_s: f32,
@@ -70,7 +71,7 @@ impl Default for Settings {
         Settings {
             profile: Profile::default(),
             net_updates: None,
-            settle_ticks: 0,
+            settle_s: 0.5,
             hold_s: 0.5,
             max_missed_reads: 3,
         }
@@ -334,7 +335,10 @@ where
         observe(Event::Ramp { ticks: ramp_ticks });
         self.ticker.start(controller.net_rate_hz());
         let limits = self.limits;
-        for k in 0..ramp_ticks + self.settings.settle_ticks {
+        // Whole ticks, rounded up (no `ceil` in core).
+        let settle = self.settings.settle_s.max(0.0) * controller.net_rate_hz();
+        let settle_ticks = settle as u32 + u32::from((settle as u32 as f32) < settle);
+        for k in 0..ramp_ticks + settle_ticks {
             let f = ((k + 1) as f32 / ramp_ticks as f32).min(1.0);
             let goals =
                 core::array::from_fn(|j| limits[j].goal(start[j] + (step0[j] - start[j]) * f));

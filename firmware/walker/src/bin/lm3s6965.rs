@@ -42,10 +42,11 @@ fn main() -> ! {
         exit(false)
     };
     let config = Config {
-        // QEMU's UART moves bytes at host speed, but the peer is a host process on a
-        // shared machine: allow it the host player's margin.
-        margin: Duration::from_millis(20),
-        retries: 1,
+        // QEMU's UART moves bytes at host speed, but the peer is a host process (and
+        // QEMU's chardev a host thread) on a shared, loaded machine: more margin and
+        // retries than a real bus needs.
+        margin: Duration::from_millis(200),
+        retries: 2,
         ..Config::default()
     };
     let mut bus = Bus::new(uart, systick::now, config);
