@@ -396,3 +396,131 @@ fn overload_on_a_servo_mid_gait_holds_then_torques_off() {
         "no torque off after the hold"
     );
 }
+
+/// A number field of a one-line JSON object, without a JSON parser (the integration
+/// tests depend only on `controller`).
+fn json_number(line: &str, key: &str) -> Option<f64> {
+    let at = line.find(&format!("\"{key}\":"))? + key.len() + 3;
+    let rest = &line[at..];
+    let end = rest.find([',', '}']).unwrap_or(rest.len());
+    rest[..end].trim().parse().ok()
+}
+
+/// The evolved walker on the emulated MCU against `sim-harness serve`, and the same
+/// genome in `sim-harness run`, both 10 s of gait: distances within 0.3 m.
+///
+/// Ignored: the MCU's run falls after 3.6–6.6 s (0.23–0.70 m in 5 runs) where `run` walks
+/// 1.64 m, and `servo-bus play` against the same `serve` 1.47–1.70 m; not yet explained
+/// (see the firmware README). QEMU's tty backend sets the pty to 115200 bit/s and its
+/// PL011 does not change it, so `serve` is told `--baud 115200` (its servos would
+/// otherwise ignore a line at another rate than their Baud Rate register).
+#[test]
+#[ignore = "the MCU's walk does not yet match sim-harness run (see the doc comment)"]
+fn the_emulated_mcu_walks_the_virtual_robot_as_far_as_sim_harness_run() {
+    let root = workspace_root();
+    let walker = root.join("evolve/examples/walker.json");
+    let fw = root.join("firmware/walker");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let target = fw.join("target/walker-genome");
+    let build = run_with_timeout(
+        Command::new(&cargo)
+            .args(["build", "--release", "--quiet", "--bin", "walker-lm3s6965"])
+            .current_dir(&fw)
+            .env("CARGO_TARGET_DIR", &target)
+            .env("WALKER_GENOME", &walker)
+            .env_remove("RUSTFLAGS"),
+        Duration::from_secs(900),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        build.status.success(),
+        "{}",
+        String::from_utf8_lossy(&build.stderr)
+    );
+    let elf = target.join("thumbv7m-none-eabi/release/walker-lm3s6965");
+    let build = run_with_timeout(
+        Command::new(&cargo)
+            .args([
+                "build",
+                "--quiet",
+                "-p",
+                "sim-harness",
+                "--bin",
+                "sim-harness",
+            ])
+            .current_dir(&root),
+        Duration::from_secs(1800),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        build.status.success(),
+        "{}",
+        String::from_utf8_lossy(&build.stderr)
+    );
+    let sim = root.join("target/debug/sim-harness");
+
+    let seconds = "10";
+    let run = run_with_timeout(
+        Command::new(&sim)
+            .args(["run", "--json", "--seconds", seconds, "--genome"])
+            .arg(&walker),
+        Duration::from_secs(300),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let run_out = String::from_utf8_lossy(&run.stdout).to_string();
+    let run_m = json_number(&run_out, "distance_m").expect("run prints distance_m");
+
+    let dir = std::env::temp_dir().join(format!("walker-serve-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let link = dir.join("ax");
+    let mut serve = Command::new(&sim)
+        .args([
+            "serve",
+            "--json",
+            "--seconds",
+            seconds,
+            "--baud",
+            "115200",
+            "--link",
+        ])
+        .arg(&link)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("start sim-harness serve");
+    let mut stdout = serve.stdout.take().expect("serve stdout");
+    let mut first = Vec::new();
+    let mut byte = [0u8; 1];
+    while stdout.read(&mut byte).map(|n| n == 1).unwrap_or(false) && byte[0] != b'\n' {
+        first.push(byte[0]);
+    }
+    let pty = std::fs::canonicalize(&link).expect("serve links its pty");
+    let mcu = run_with_timeout(
+        Command::new("qemu-system-arm")
+            .args(["-cpu", "cortex-m3", "-machine", "lm3s6965evb", "-nographic"])
+            .args([
+                "-monitor",
+                "none",
+                "-semihosting-config",
+                "enable=on,target=native",
+            ])
+            .arg("-serial")
+            .arg(&pty)
+            .arg("-kernel")
+            .arg(&elf),
+        Duration::from_secs(120),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let mut rest = String::new();
+    let _ = stdout.read_to_string(&mut rest);
+    let _ = serve.wait();
+    let _ = std::fs::remove_dir_all(&dir);
+    let mcu_log = String::from_utf8_lossy(&mcu.stdout);
+    assert!(mcu.status.success(), "{mcu_log}");
+    let served = rest.lines().last().unwrap_or("");
+    let serve_m = json_number(served, "distance_m").unwrap_or_else(|| panic!("{served}"));
+    println!("sim-harness run: {run_out}\nserve (QEMU MCU): {served}");
+    assert!(
+        (serve_m - run_m).abs() <= 0.3,
+        "the MCU walked {serve_m:.3} m, sim-harness run {run_m:.3} m"
+    );
+}
