@@ -518,7 +518,7 @@ fn the_emulated_mcu_walks_the_virtual_robot_as_far_as_sim_harness_run() {
     assert!(mcu.status.success(), "{mcu_log}");
     let served = rest.lines().last().unwrap_or("");
     let serve_m = json_number(served, "distance_m").unwrap_or_else(|| panic!("{served}"));
-    println!("sim-harness run: {run_out}\nserve (QEMU MCU): {served}");
+    println!("{mcu_log}sim-harness run: {run_out}\nserve (QEMU MCU): {served}");
     assert!(
         (serve_m - run_m).abs() <= 0.3,
         "the MCU walked {serve_m:.3} m, sim-harness run {run_m:.3} m"

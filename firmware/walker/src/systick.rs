@@ -57,12 +57,19 @@ pub fn now() -> Instant {
 pub struct SysTickTicker {
     period_us: u64,
     next: u64,
+    max_late_us: u64,
 }
 
 impl SysTickTicker {
     /// A ticker; [`Ticker::start`] sets its rate.
     pub fn new() -> Self {
         SysTickTicker::default()
+    }
+
+    /// The latest [`Ticker::wait`] returned after its deadline, µs: how late a goal
+    /// write could have gone out.
+    pub fn max_late_us(&self) -> u64 {
+        self.max_late_us
     }
 }
 
@@ -80,6 +87,7 @@ impl Ticker for SysTickTicker {
             cortex_m::asm::wfi();
             t = now().total_micros();
         }
+        self.max_late_us = self.max_late_us.max(t - self.next);
         let late = ((t - self.next) / self.period_us.max(1)) as u32;
         self.next += self.period_us.max(1) * (u64::from(late) + 1);
         late

@@ -73,6 +73,8 @@ fn main() -> ! {
     match result {
         Ok(report) => {
             log(format_args!("walked: {report:?}"));
+            let late = ticker.max_late_us();
+            log(format_args!("latest tick: {late} us after its deadline"));
             exit(true)
         }
         Err(e) => {
