@@ -25,7 +25,7 @@ fi
 qemu-system-arm --version | head -n 1
 
 # Firmware crates are their own workspaces (Cortex-M only).
-firmware=(firmware/qemu-trace)
+firmware=(firmware/qemu-trace firmware/walker firmware/walker-stm32f103)
 
 # The MPI backend of evolve (feature `mpi`) needs an MPI library, and bindgen needs libclang.
 mpi_pkgs=(libopenmpi-dev openmpi-bin libclang-dev pkg-config)
@@ -49,6 +49,12 @@ cargo clippy -p controller --all-targets --features micromath --locked -- -D war
 cargo clippy -p evolve --features mpi --all-targets --locked -- -D warnings
 for fw in "${firmware[@]}"; do
     (cd "$fw" && cargo clippy --release --locked -- -D warnings)
+done
+(cd firmware/walker && cargo clippy --release --locked --features corrupt-genome -- -D warnings)
+
+step "firmware cross builds (thumbv7m-none-eabi: QEMU lm3s6965evb and STM32F103)"
+for fw in "${firmware[@]}"; do
+    (cd "$fw" && cargo build --release --locked)
 done
 
 step "cargo test --workspace (includes the QEMU firmware test)"
