@@ -394,6 +394,24 @@ where
     Ok(())
 }
 
+/// Torque off for `ids`: one broadcast, which reaches servos that cannot answer, then
+/// each servo on its own, so one that missed the broadcast gets a second try. Only a
+/// transport failure stops the per-servo writes early. The safe stop of `play` and of
+/// the firmware.
+pub fn torque_off_all<T, C>(bus: &mut Bus<T, C>, ids: &[Id]) -> Result<(), Error<T::Error>>
+where
+    T: Read + Write + ReadReady,
+    C: Clock,
+{
+    let broadcast = bus.set_torque(Id::BROADCAST, false);
+    for &id in ids {
+        if let Err(Error::Io(e)) = bus.set_torque(id, false) {
+            return Err(Error::Io(e));
+        }
+    }
+    broadcast
+}
+
 /// The goals one servo may be sent, in ticks: the joint's limits, rounded inward so
 /// that no tick inside is beyond them, and cut to the servo's angle-limit registers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -423,15 +423,8 @@ where
         held.and(off)
     }
 
-    /// Torque off: a broadcast, which reaches servos that cannot answer, then each
-    /// servo on its own so one that missed the broadcast gets a second try.
+    /// Torque off for every servo: [`startup::torque_off_all`].
     fn torque_off(&mut self) -> Result<(), Error<T::Error>> {
-        let broadcast = self.bus.set_torque(Id::BROADCAST, false);
-        for k in 0..J {
-            if let Err(Error::Io(e)) = self.bus.set_torque(self.ids[k], false) {
-                return Err(Error::Io(e));
-            }
-        }
-        broadcast
+        startup::torque_off_all(self.bus, &self.ids)
     }
 }
