@@ -1,10 +1,10 @@
 //! The robustness check of the best genome at the end of a run: N noise seeds ×
-//! 120 s (the paper's criterion: 120 s without falling).
+//! 120 s (the paper's criterion: 120 s without falling), through sim-harness's own
+//! check ([`sim_harness::run_episodes`]).
 
 use controller::Genome;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use sim_harness::{Metrics, run_episode};
+use sim_harness::{Metrics, all_survived, run_episodes};
 
 use crate::config::ValidateConfig;
 use crate::evaluator::derive_seed;
@@ -45,13 +45,8 @@ pub fn validate(
 ) -> Result<Validation, sim_harness::SimError> {
     let seeds = validation_seeds(run_seed, cfg.seeds);
     let ep = episode_config(cfg.noise, backlash_deg, cfg.seconds);
-    let episodes: Vec<Metrics> = pool.install(|| {
-        seeds
-            .par_iter()
-            .map(|s| run_episode(genome, &ep, *s))
-            .collect::<Result<_, _>>()
-    })?;
-    let passed = episodes.iter().all(|m| m.aborted.is_none());
+    let episodes = pool.install(|| run_episodes(genome, &ep, &seeds, || ()))?;
+    let passed = all_survived(&episodes);
     let n = episodes.len().max(1) as f64;
     Ok(Validation {
         passed,

@@ -279,6 +279,32 @@ pub fn run_episode(genome: &Genome, cfg: &EpisodeConfig, seed: u64) -> Result<Me
     Ok(e.metrics())
 }
 
+/// The robustness check (the paper's criterion: 120 s without falling): one episode per
+/// seed, in parallel on the current rayon pool, metrics in seed order. `on_episode` is
+/// called after each episode, e.g. for progress. Used by `sim-harness validate` and by
+/// `evolve` at the end of a run.
+pub fn run_episodes<F: Fn() + Sync>(
+    genome: &Genome,
+    cfg: &EpisodeConfig,
+    seeds: &[u64],
+    on_episode: F,
+) -> Result<Vec<Metrics>, SimError> {
+    use rayon::prelude::*;
+    seeds
+        .par_iter()
+        .map(|&s| {
+            let m = run_episode(genome, cfg, s);
+            on_episode();
+            m
+        })
+        .collect()
+}
+
+/// The verdict of a robustness check: every episode ran to its end.
+pub fn all_survived(episodes: &[Metrics]) -> bool {
+    episodes.iter().all(|m| m.aborted.is_none())
+}
+
 /// Runs one episode, recording the link poses every `record_every_s`.
 pub fn run_episode_recorded(
     genome: &Genome,

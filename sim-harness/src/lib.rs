@@ -14,7 +14,7 @@ pub mod world;
 
 pub use episode::{
     AbortReason, AbortThresholds, Episode, EpisodeConfig, Metrics, NoiseConfig, NoiseLevel,
-    SimError, run_episode, run_episode_recorded,
+    SimError, all_survived, run_episode, run_episode_recorded, run_episodes,
 };
 pub use model::{ModelError, RobotModel};
 pub use record::Recording;

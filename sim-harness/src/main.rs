@@ -9,10 +9,9 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use controller::Genome;
 use rand_core::SeedableRng;
-use rayon::prelude::*;
 use sim_harness::{
-    Episode, EpisodeConfig, Metrics, NoiseLevel, Recording, filmstrip, run_episode,
-    run_episode_recorded,
+    Episode, EpisodeConfig, Metrics, NoiseLevel, Recording, all_survived, filmstrip, run_episode,
+    run_episode_recorded, run_episodes,
 };
 
 /// The 19-DoF Bioloid of the paper in rapier3d, with an AX-12 servo model (compliance,
@@ -363,24 +362,20 @@ fn cmd_validate(a: ValidateArgs) -> Result<ExitCode> {
     let seeds: Vec<u64> = (a.first_seed..a.first_seed + a.seeds).collect();
     let done = std::sync::atomic::AtomicU64::new(0);
     let total = seeds.len();
-    let results: Vec<(u64, Metrics)> = pool.install(|| {
-        seeds
-            .par_iter()
-            .map(|&s| {
-                let m = run_episode(&genome, &cfg, s);
-                let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                if !a.json {
-                    eprint!("\r{n}/{total} episodes");
-                    let _ = std::io::stderr().flush();
-                }
-                m.map(|m| (s, m))
-            })
-            .collect::<Result<Vec<_>, _>>()
+    let episodes = pool.install(|| {
+        run_episodes(&genome, &cfg, &seeds, || {
+            let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            if !a.json {
+                eprint!("\r{n}/{total} episodes");
+                let _ = std::io::stderr().flush();
+            }
+        })
     })?;
     if !a.json {
         eprintln!();
     }
-    let robust = results.iter().all(|(_, m)| m.aborted.is_none());
+    let robust = all_survived(&episodes);
+    let results: Vec<(u64, Metrics)> = seeds.iter().copied().zip(episodes).collect();
     let survived_min = results
         .iter()
         .map(|(_, m)| m.survived_s)
