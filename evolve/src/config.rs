@@ -57,6 +57,8 @@ pub struct Config {
     pub cmaes: CmaesConfig,
     /// How a genome is scored.
     pub fitness: FitnessConfig,
+    /// The final choice among the strongest candidates of the run.
+    pub select: SelectConfig,
     /// The robustness check of the best genome at the end.
     pub validate: ValidateConfig,
 }
@@ -146,6 +148,19 @@ pub struct FitnessConfig {
     pub backlash_deg: f64,
 }
 
+/// `[select]`
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SelectConfig {
+    /// How many of the run's best distinct genomes, and of the last generations' bests,
+    /// are re-evaluated at the end (0: keep the single best evaluation of the run).
+    pub finalists: usize,
+    /// Fresh noise seeds per finalist, the same for all of them.
+    pub seeds: usize,
+    /// Simulated seconds per finalist episode.
+    pub seconds: f64,
+}
+
 /// `[validate]`
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -217,6 +232,16 @@ impl Default for FitnessConfig {
             episode_ramp_generations: 60,
             noise: Noise::Paper,
             backlash_deg: 1.0,
+        }
+    }
+}
+
+impl Default for SelectConfig {
+    fn default() -> Self {
+        SelectConfig {
+            finalists: 8,
+            seeds: 4,
+            seconds: 60.0,
         }
     }
 }
@@ -347,9 +372,32 @@ impl Config {
             3600.0,
         )?;
         check_f64("fitness.backlash_deg", self.fitness.backlash_deg, 0.0, 20.0)?;
+        check_int("select.finalists", self.select.finalists, 0, 1000)?;
+        check_int("select.seeds", self.select.seeds, 1, 1000)?;
+        check_f64("select.seconds", self.select.seconds, 0.1, 36_000.0)?;
         check_int("validate.seeds", self.validate.seeds, 1, 1000)?;
         check_f64("validate.seconds", self.validate.seconds, 0.1, 36_000.0)?;
         Ok(())
+    }
+
+    /// A tiny walking run for smoke tests and demos: 4 genomes, 4 generations, episodes
+    /// of 0.5 to 1 s, 2 seeds per genome, a final choice on 2 seeds × 1 s, no validation.
+    /// Seconds of work, yet every part of a real run takes part.
+    pub fn smoke_test(strategy: StrategyKind) -> Config {
+        let mut c = Config::default();
+        c.search.strategy = strategy;
+        c.search.problem = ProblemKind::Walk;
+        c.search.population = 4;
+        c.run.generations = 4;
+        c.fitness.seeds_per_genome = 2;
+        c.fitness.episode_start_s = 0.5;
+        c.fitness.episode_end_s = 1.0;
+        c.fitness.episode_ramp_generations = 2;
+        c.select.finalists = 3;
+        c.select.seeds = 2;
+        c.select.seconds = 1.0;
+        c.validate.enabled = false;
+        c
     }
 
     /// The episode length in `generation`: linear from `episode_start_s` to
@@ -407,6 +455,14 @@ episode_end_s = 20.0         # episode length after the ramp
 episode_ramp_generations = 60
 noise = "paper"              # "none", "paper" or "strong"
 backlash_deg = 1.0           # gear backlash of every servo, degrees
+
+[select]
+finalists = 8                # at the end, the run's 8 best distinct genomes, the best of each of
+                             # the last 8 generations and CMA-ES's mean are re-evaluated on the
+                             # same fresh seeds; the best mean becomes best.json (0: keep the
+                             # single best evaluation of the run)
+seeds = 4                    # fresh noise seeds per finalist
+seconds = 60.0               # simulated seconds per finalist episode
 
 [validate]
 enabled = true               # robustness check of the best genome at the end

@@ -11,6 +11,7 @@ pub mod mpi;
 pub mod plot;
 pub mod run;
 pub mod search;
+pub mod select;
 pub mod validate;
 pub mod walk;
 

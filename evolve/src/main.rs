@@ -334,6 +334,27 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
     }
     bar.finish();
 
+    if config.select.finalists > 0 && run.state().selection.is_none() && human {
+        eprintln!(
+            "evolve: choosing the best genome: the strongest candidates x {} fresh seeds x {} s",
+            config.select.seeds, config.select.seconds
+        );
+    }
+    if let Err(e) = run.select(backend) {
+        #[cfg(feature = "mpi")]
+        if let Some(m) = &mpi
+            && let Some(code) = m.fault_exit_code()
+        {
+            eprintln!(
+                "evolve: error: {e}\nevolve: the final choice did not finish; the checkpoint is \
+                 intact: continue with `evolve --resume {}` (any backend)",
+                dir.display()
+            );
+            m.abort(code);
+        }
+        return Err(e.into());
+    }
+
     let best = run.state().best.clone();
     let genome = run.best_genome();
     let mut code = ExitCode::SUCCESS;
@@ -383,6 +404,16 @@ fn report(
             "evaluations": run.state().evaluations,
             "wall_s": wall,
             "best": best,
+            "chosen": run.state().selection.as_ref().map(|s| {
+                let w = s.winner();
+                serde_json::json!({
+                    "source": w.source,
+                    "generation": w.generation,
+                    "mean_fitness": w.mean_fitness,
+                    "mean_speed_mps": w.mean_speed_mps,
+                    "min_survived_s": w.min_survived_s,
+                })
+            }),
             "validation": v.map(|v| serde_json::json!({
                 "passed": v.passed,
                 "seconds": v.seconds,
@@ -404,7 +435,21 @@ fn report(
         wall,
         t0.elapsed().as_secs_f64()
     );
-    if let Some(b) = best {
+    if let Some(s) = &run.state().selection {
+        let w = s.winner();
+        eprintln!(
+            "evolve: chose {} (generation {}) of {} finalists: {:.3} m, {:.3} m/s, survived >= {:.1} s of {} s on {} fresh seeds: {}",
+            w.source,
+            w.generation,
+            s.finalists.len(),
+            w.mean_fitness,
+            w.mean_speed_mps,
+            w.min_survived_s,
+            s.seconds,
+            s.seeds.len(),
+            dir.join("best.json").display()
+        );
+    } else if let Some(b) = best {
         eprintln!(
             "evolve: best fitness {:.3} m at {:.3} m/s (generation {}): {}",
             b.fitness,

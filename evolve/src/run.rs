@@ -9,6 +9,7 @@
 //!   best.json        the best genome so far (JSON)
 //!   best.bin         the same genome, flashable (binary SO2G)
 //!   fitness.png      best/mean/worst fitness per generation
+//!   finalists.json   the final choice: the strongest candidates re-evaluated, at the end
 //!   validation.json  the robustness check of the best genome, at the end
 //! ```
 //!
@@ -25,6 +26,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{Aggregate, Config, ConfigError};
 use crate::evaluator::{EvalError, Evaluator, Job, derive_seed};
 use crate::search::Search;
+use crate::select::{Candidate, Selection, candidates, keep_in_hall, keep_recent, select};
 
 /// The checkpoint format version.
 pub const CHECKPOINT_VERSION: u32 = 1;
@@ -80,6 +82,15 @@ pub struct Checkpoint {
     pub best: Option<Best>,
     /// Every generation's figures.
     pub history: Vec<GenStats>,
+    /// The best distinct genomes of the run, best first (at most `select.finalists`).
+    #[serde(default)]
+    pub hall: Vec<Best>,
+    /// The best genome of each of the last `select.finalists` generations, oldest first.
+    #[serde(default)]
+    pub recent: Vec<Best>,
+    /// The final choice, once made ([`Run::select`]).
+    #[serde(default)]
+    pub selection: Option<Selection>,
 }
 
 /// Why a run cannot go on.
@@ -180,6 +191,9 @@ impl Run {
             search: Search::new(&config),
             best: None,
             history: Vec::new(),
+            hall: Vec::new(),
+            recent: Vec::new(),
+            selection: None,
         };
         Ok(Run {
             dir: dir.to_path_buf(),
@@ -250,10 +264,56 @@ impl Run {
             || (max_eval > 0 && self.state.evaluations >= max_eval)
     }
 
-    /// The best genome so far as a controller genome.
+    /// The best genome: the final choice once it is made, else the best evaluation so far.
     pub fn best_genome(&self) -> Option<Genome> {
+        if let Some(s) = &self.state.selection {
+            return genome_of(&s.winner().genes);
+        }
         let b = self.state.best.as_ref()?;
         genome_of(&b.genes)
+    }
+
+    /// Makes the final choice (once the run is done; again after a resume it is the stored
+    /// one): the hall, the recent generations' bests and CMA-ES's mean are re-evaluated on
+    /// the same fresh seeds, and the best mean becomes `best.json` / `best.bin`. Writes
+    /// `finalists.json` and the checkpoint. Does nothing with `select.finalists = 0`.
+    pub fn select(&mut self, evaluator: &dyn Evaluator) -> Result<Option<&Selection>, RunError> {
+        let cfg = self.config.select.clone();
+        if cfg.finalists == 0 || !self.is_done() {
+            return Ok(None);
+        }
+        if self.state.selection.is_none() {
+            let generation = self.state.generation.saturating_sub(1);
+            let extra = self
+                .state
+                .search
+                .mean_genes()
+                .map(|genes| Candidate {
+                    source: "cmaes mean".into(),
+                    genes,
+                    run_fitness: None,
+                    generation,
+                })
+                .into_iter()
+                .collect();
+            let list = candidates(&self.state.hall, &self.state.recent, extra);
+            let chosen =
+                select(list, &cfg, self.config.run.seed, evaluator).map_err(RunError::Eval)?;
+            let Some(chosen) = chosen else {
+                return Ok(None);
+            };
+            self.state.selection = Some(chosen);
+            let path = self.dir.join("finalists.json");
+            let text = serde_json::to_string_pretty(&self.state.selection).map_err(|e| {
+                RunError::Checkpoint {
+                    path: path.clone(),
+                    message: e.to_string(),
+                }
+            })?;
+            write_atomic(&path, text.as_bytes())?;
+            self.save(true, false)?;
+        }
+        Ok(self.state.selection.as_ref())
     }
 
     /// Runs one generation: ask, evaluate, tell, then checkpoint and write the outputs.
@@ -308,13 +368,17 @@ impl Run {
             .best
             .as_ref()
             .is_none_or(|b| fitness[bi] > b.fitness);
+        let gen_best = Best {
+            genes: genomes[bi].to_vec(),
+            fitness: fitness[bi],
+            speed_mps: speed[bi],
+            generation: gen_no,
+        };
+        let cap = self.config.select.finalists;
+        keep_recent(&mut self.state.recent, &gen_best, cap);
+        keep_in_hall(&mut self.state.hall, &gen_best, cap);
         if improved {
-            self.state.best = Some(Best {
-                genes: genomes[bi].to_vec(),
-                fitness: fitness[bi],
-                speed_mps: speed[bi],
-                generation: gen_no,
-            });
+            self.state.best = Some(gen_best);
         }
         self.state.evaluations += jobs.len() as u64;
         self.state.generation += 1;
@@ -330,11 +394,11 @@ impl Run {
             wall_s: self.wall_before + self.started.elapsed().as_secs_f64(),
         };
         self.state.history.push(stats.clone());
-        self.save(improved)?;
+        self.save(improved, true)?;
         Ok(stats)
     }
 
-    fn save(&mut self, best_changed: bool) -> Result<(), RunError> {
+    fn save(&mut self, best_changed: bool, new_row: bool) -> Result<(), RunError> {
         let ck = serde_json::to_vec(&self.state).map_err(|e| RunError::Checkpoint {
             path: self.dir.join("checkpoint.json"),
             message: e.to_string(),
@@ -348,7 +412,7 @@ impl Run {
         write_atomic(&self.dir.join("checkpoint.json"), &ck)?;
         // Appended, not rewritten: a kill can leave the log one row short or long of the
         // checkpoint, and `resume` rewrites it from the checkpoint's history.
-        if let Some(last) = self.state.history.last() {
+        if let Some(last) = self.state.history.last().filter(|_| new_row) {
             let path = self.dir.join("log.csv");
             let mut f = std::fs::OpenOptions::new()
                 .append(true)

@@ -39,6 +39,17 @@ pub fn initial_mean(problem: ProblemKind) -> Vec<f64> {
     }
 }
 
+/// A point of the search space as the f32 genes that are evaluated and stored: clamped to
+/// ±GENE_BOUND, non-finite values as 0.
+fn to_genes(x: &[f64]) -> [f32; GENOME_LEN] {
+    let mut genes = [0.0f32; GENOME_LEN];
+    for (g, v) in genes.iter_mut().zip(x) {
+        let v = if v.is_finite() { *v } else { 0.0 };
+        *g = v.clamp(-f64::from(GENE_BOUND), f64::from(GENE_BOUND)) as f32;
+    }
+    genes
+}
+
 impl Search {
     /// The search a configuration describes, at generation 0.
     pub fn new(config: &Config) -> Search {
@@ -93,16 +104,16 @@ impl Search {
             Search::Cmaes(c) => c.ask(&mut rng),
             Search::Ga(g) => g.ask(&mut rng),
         };
-        xs.iter()
-            .map(|x| {
-                let mut genes = [0.0f32; GENOME_LEN];
-                for (g, v) in genes.iter_mut().zip(x) {
-                    let v = if v.is_finite() { *v } else { 0.0 };
-                    *g = v.clamp(-f64::from(GENE_BOUND), f64::from(GENE_BOUND)) as f32;
-                }
-                genes
-            })
-            .collect()
+        xs.iter().map(|x| to_genes(x)).collect()
+    }
+
+    /// The centre of the search distribution as genes (CMA-ES's mean), if the strategy
+    /// has one.
+    pub fn mean_genes(&self) -> Option<[f32; GENOME_LEN]> {
+        match self {
+            Search::Cmaes(c) => Some(to_genes(c.mean())),
+            Search::Ga(_) => None,
+        }
     }
 
     /// The fitness of the genomes of the last `ask`, in order (larger is better).

@@ -31,19 +31,8 @@ fn sphere() -> Config {
     c
 }
 
-/// As `tiny_walk` in tests/runs.rs: short episodes, few genomes.
 fn tiny_walk(strategy: StrategyKind) -> Config {
-    let mut c = Config::default();
-    c.search.strategy = strategy;
-    c.search.problem = ProblemKind::Walk;
-    c.search.population = 4;
-    c.run.generations = 4;
-    c.fitness.seeds_per_genome = 2;
-    c.fitness.episode_start_s = 0.5;
-    c.fitness.episode_end_s = 1.0;
-    c.fitness.episode_ramp_generations = 2;
-    c.validate.enabled = false;
-    c
+    Config::smoke_test(strategy)
 }
 
 /// Runs `cmd` in its own process group; kills the group if it outlives `BOUND`.

@@ -4,23 +4,13 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use evolve::config::{Config, ProblemKind, StrategyKind};
+use evolve::config::{Config, StrategyKind};
 use evolve::evaluator::{LocalEvaluator, Problem};
 use evolve::run::{Checkpoint, Run};
 
 /// A walking run small enough for a test: short episodes, few genomes.
 fn tiny_walk(strategy: StrategyKind) -> Config {
-    let mut c = Config::default();
-    c.search.strategy = strategy;
-    c.search.problem = ProblemKind::Walk;
-    c.search.population = 4;
-    c.run.generations = 4;
-    c.fitness.seeds_per_genome = 2;
-    c.fitness.episode_start_s = 0.5;
-    c.fitness.episode_end_s = 1.0;
-    c.fitness.episode_ramp_generations = 2;
-    c.validate.enabled = false;
-    c
+    Config::smoke_test(strategy)
 }
 
 /// The checkpoint without the wall-clock figures, which are the only non-reproducible ones.
@@ -39,6 +29,7 @@ fn run_to_end(dir: &Path, config: Config, threads: usize) {
     while !run.is_done() {
         run.step(&ev).unwrap();
     }
+    run.select(&ev).unwrap();
 }
 
 #[test]
@@ -86,6 +77,7 @@ fn resume_after_a_stop_equals_an_uninterrupted_run() {
     while !run.is_done() {
         run.step(&ev).unwrap();
     }
+    run.select(&ev).unwrap();
     assert_eq!(
         reproducible(&dir),
         reproducible(&tmp.path().join("straight"))
@@ -161,6 +153,39 @@ fn kill_9_then_resume_equals_an_uninterrupted_run() {
         );
     }
     assert!(killed.join("fitness.png").exists());
+    assert!(killed.join("finalists.json").exists());
+}
+
+#[test]
+fn the_final_choice_is_made_on_fresh_seeds_and_becomes_best_json() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("r");
+    let config = tiny_walk(StrategyKind::Cmaes);
+    run_to_end(&dir, config.clone(), 2);
+    let ck = reproducible(&dir);
+    let s = ck.selection.clone().expect("a final choice");
+    // The hall (3), the last 3 generations' bests and the CMA-ES mean, each genome once.
+    assert!(s.finalists.len() >= 4 && s.finalists.len() <= 7, "{s:#?}");
+    assert!(s.finalists.iter().any(|f| f.source == "cmaes mean"));
+    assert_eq!(s.seeds, evolve::select::selection_seeds(config.run.seed, 2));
+    for f in &s.finalists {
+        assert_eq!(f.outcomes.len(), 2);
+        assert!(f.mean_fitness <= s.winner().mean_fitness);
+    }
+    // best.json / best.bin are the winner, not the luckiest evaluation of the run.
+    let winner = evolve::run::genome_of(&s.winner().genes).unwrap();
+    let bin = std::fs::read(dir.join("best.bin")).unwrap();
+    assert_eq!(bin, controller::GenomeFile::emit(&winner).to_vec());
+    let listed: evolve::select::Selection =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("finalists.json")).unwrap())
+            .unwrap();
+    assert_eq!(listed, s);
+    // Resuming a finished run keeps the choice; the log has one row per generation.
+    let ev = LocalEvaluator::new(Problem::from_config(&config), 1).unwrap();
+    let mut again = Run::resume(&dir).unwrap();
+    assert_eq!(again.select(&ev).unwrap(), Some(&s));
+    let log = std::fs::read_to_string(dir.join("log.csv")).unwrap();
+    assert_eq!(log.lines().count(), 1 + 4, "{log}");
 }
 
 #[test]

@@ -10,8 +10,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use controller::Genome;
 use rand_core::SeedableRng;
 use sim_harness::{
-    Episode, EpisodeConfig, Metrics, NoiseLevel, Recording, all_survived, filmstrip, run_episode,
-    run_episode_recorded, run_episodes,
+    AbortThresholds, Episode, EpisodeConfig, Metrics, NoiseLevel, Recording, all_survived,
+    filmstrip, run_episode, run_episode_recorded, run_episodes,
 };
 
 /// The 19-DoF Bioloid of the paper in rapier3d, with an AX-12 servo model (compliance,
@@ -147,6 +147,14 @@ struct SimArgs {
     /// held over each step (an experiment; see the README).
     #[arg(long)]
     implicit_compliance: bool,
+    /// Lost the path: abort when the feet centre is more than this far sideways from the
+    /// start line, m (`inf`: never).
+    #[arg(long, value_name = "M", default_value_t = AbortThresholds::default().max_lateral_m)]
+    max_lateral_m: f32,
+    /// Lost the path: abort when the torso heading is more than this from the walking
+    /// direction, degrees (`inf`: never).
+    #[arg(long, value_name = "DEG", default_value_t = AbortThresholds::default().max_heading_rad.to_degrees())]
+    max_heading_deg: f32,
 }
 
 impl SimArgs {
@@ -159,6 +167,8 @@ impl SimArgs {
         c.sim.supply_v = self.voltage;
         c.sim.floor_friction = self.friction;
         c.sim.implicit_compliance = self.implicit_compliance;
+        c.abort.max_lateral_m = self.max_lateral_m;
+        c.abort.max_heading_rad = self.max_heading_deg.to_radians();
         c
     }
 }

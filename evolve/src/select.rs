@@ -1,0 +1,303 @@
+//! The final choice of a run: re-evaluate the strongest candidates on fresh seeds with
+//! long episodes, and keep the one that walks best there.
+//!
+//! With noisy fitness, the single best evaluation of a run is also its luckiest: a
+//! genome that happened to meet gentle pushes. So the run keeps a short list of
+//! candidates as it goes (the best distinct genomes of the whole run, the best of each
+//! recent generation, and at the end CMA-ES's mean), and [`select`] runs every one of them
+//! on the same fresh seeds (common random numbers, so they meet the same disturbances) for
+//! `select.seconds` each. The candidate with the highest mean fitness becomes `best.json` /
+//! `best.bin`. The seeds come from a stream of their own, different from the search's and
+//! from the validation's, so the validation that follows is not the one the choice was
+//! made on.
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::SelectConfig;
+use crate::evaluator::{EvalError, Evaluator, Job, Outcome, derive_seed};
+use crate::run::Best;
+use controller::GENOME_LEN;
+
+/// The stream tag of the selection seeds (validation uses `u64::MAX`).
+const STREAM_SELECT: u64 = u64::MAX - 2;
+
+/// One candidate of the final choice.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Finalist {
+    /// Where it came from: `"best 1"` (rank in the run), `"generation 199"` (that
+    /// generation's best) or `"cmaes mean"`.
+    pub source: String,
+    /// Its genes.
+    pub genes: Vec<f32>,
+    /// Its fitness in the run, when it was evaluated there.
+    pub run_fitness: Option<f64>,
+    /// Generation it was found in (for the mean: the last).
+    pub generation: u64,
+    /// One outcome per selection seed.
+    pub outcomes: Vec<Outcome>,
+    /// Mean fitness over the selection seeds: what the choice is made on.
+    pub mean_fitness: f64,
+    /// Mean speed over the selection seeds, m/s.
+    pub mean_speed_mps: f64,
+    /// Shortest time survived over the selection seeds, s.
+    pub min_survived_s: f64,
+}
+
+/// The result of the final choice.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Selection {
+    /// Seconds per episode.
+    pub seconds: f64,
+    /// The seeds, the same for every finalist.
+    pub seeds: Vec<u64>,
+    /// Every candidate, in the order they were listed.
+    pub finalists: Vec<Finalist>,
+    /// Index of the chosen one in `finalists`.
+    pub chosen: usize,
+}
+
+impl Selection {
+    /// The chosen finalist.
+    pub fn winner(&self) -> &Finalist {
+        &self.finalists[self.chosen]
+    }
+}
+
+/// The seeds of the final choice for a run seed.
+pub fn selection_seeds(run_seed: u64, n: usize) -> Vec<u64> {
+    (0..n as u64)
+        .map(|k| derive_seed(run_seed, STREAM_SELECT, STREAM_SELECT, k))
+        .collect()
+}
+
+/// Keeps `list` as the best `cap` distinct genomes by fitness, best first (ties: the
+/// earlier stays ahead).
+pub fn keep_in_hall(list: &mut Vec<Best>, candidate: &Best, cap: usize) {
+    if cap == 0 || list.iter().any(|b| b.genes == candidate.genes) {
+        return;
+    }
+    let at = list
+        .iter()
+        .position(|b| candidate.fitness > b.fitness)
+        .unwrap_or(list.len());
+    if at < cap {
+        list.insert(at, candidate.clone());
+        list.truncate(cap);
+    }
+}
+
+/// Keeps `list` as the last `cap` entries.
+pub fn keep_recent(list: &mut Vec<Best>, candidate: &Best, cap: usize) {
+    list.push(candidate.clone());
+    if list.len() > cap {
+        let extra = list.len() - cap;
+        list.drain(..extra);
+    }
+}
+
+/// A candidate before its evaluation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Candidate {
+    /// See [`Finalist::source`].
+    pub source: String,
+    /// Its genes.
+    pub genes: [f32; GENOME_LEN],
+    /// See [`Finalist::run_fitness`].
+    pub run_fitness: Option<f64>,
+    /// See [`Finalist::generation`].
+    pub generation: u64,
+}
+
+/// The candidates of a run: the hall (best first), then the recent generations' bests
+/// (newest first), then the extra ones (CMA-ES's mean); each genome once.
+pub fn candidates(hall: &[Best], recent: &[Best], extra: Vec<Candidate>) -> Vec<Candidate> {
+    let mut out: Vec<Candidate> = Vec::new();
+    let from_best = |source: String, b: &Best| -> Option<Candidate> {
+        Some(Candidate {
+            source,
+            genes: b.genes.as_slice().try_into().ok()?,
+            run_fitness: Some(b.fitness),
+            generation: b.generation,
+        })
+    };
+    let listed = hall
+        .iter()
+        .enumerate()
+        .filter_map(|(i, b)| from_best(format!("best {}", i + 1), b))
+        .chain(
+            recent
+                .iter()
+                .rev()
+                .filter_map(|b| from_best(format!("generation {}", b.generation), b)),
+        )
+        .chain(extra);
+    for c in listed {
+        if !out.iter().any(|o| o.genes == c.genes) {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// Runs every candidate on the same `cfg.seeds` fresh seeds for `cfg.seconds` and chooses
+/// the one with the highest mean fitness (ties: the one listed first). `None` when there
+/// are no candidates.
+pub fn select(
+    candidates: Vec<Candidate>,
+    cfg: &SelectConfig,
+    run_seed: u64,
+    evaluator: &dyn Evaluator,
+) -> Result<Option<Selection>, EvalError> {
+    if candidates.is_empty() {
+        return Ok(None);
+    }
+    let seeds = selection_seeds(run_seed, cfg.seeds);
+    let jobs: Vec<Job> = candidates
+        .iter()
+        .flat_map(|c| {
+            seeds.iter().map(|&seed| Job {
+                genes: c.genes,
+                seed,
+                episode_s: cfg.seconds,
+            })
+        })
+        .collect();
+    let outcomes = evaluator.evaluate(&jobs)?;
+    if outcomes.len() != jobs.len() {
+        return Err(EvalError::Backend(format!(
+            "{} outcomes for {} jobs",
+            outcomes.len(),
+            jobs.len()
+        )));
+    }
+    let k = seeds.len();
+    let finalists: Vec<Finalist> = candidates
+        .into_iter()
+        .zip(outcomes.chunks(k))
+        .map(|(c, o)| {
+            let n = o.len().max(1) as f64;
+            let mean = |f: fn(&Outcome) -> f64| o.iter().map(f).sum::<f64>() / n;
+            Finalist {
+                mean_fitness: mean(|x| x.fitness),
+                mean_speed_mps: mean(|x| x.speed_mps),
+                min_survived_s: o.iter().map(|x| x.survived_s).fold(f64::INFINITY, f64::min),
+                source: c.source,
+                genes: c.genes.to_vec(),
+                run_fitness: c.run_fitness,
+                generation: c.generation,
+                outcomes: o.to_vec(),
+            }
+        })
+        .collect();
+    let mut chosen = 0;
+    for (i, f) in finalists.iter().enumerate() {
+        // NaN never wins.
+        if f.mean_fitness > finalists[chosen].mean_fitness
+            || finalists[chosen].mean_fitness.is_nan()
+        {
+            chosen = i;
+        }
+    }
+    Ok(Some(Selection {
+        seconds: cfg.seconds,
+        seeds,
+        finalists,
+        chosen,
+    }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn best(tag: f32, fitness: f64, generation: u64) -> Best {
+        Best {
+            genes: vec![tag; GENOME_LEN],
+            fitness,
+            speed_mps: 0.0,
+            generation,
+        }
+    }
+
+    #[test]
+    fn hall_keeps_the_best_distinct_genomes_in_order() {
+        let mut hall = Vec::new();
+        for (i, f) in [1.0, 3.0, 2.0, 5.0, 0.5, 4.0].iter().enumerate() {
+            keep_in_hall(&mut hall, &best(i as f32, *f, i as u64), 3);
+        }
+        let f: Vec<f64> = hall.iter().map(|b| b.fitness).collect();
+        assert_eq!(f, vec![5.0, 4.0, 3.0]);
+        // The same genes again, even with a better fitness, are not listed twice.
+        keep_in_hall(&mut hall, &best(3.0, 9.0, 7), 3);
+        assert_eq!(hall.len(), 3);
+        assert_eq!(hall[0].fitness, 5.0);
+        // A tie stays behind the earlier entry.
+        keep_in_hall(&mut hall, &best(10.0, 4.0, 8), 3);
+        assert_eq!(hall[1].generation, 5);
+        assert_eq!(hall[2].generation, 8);
+    }
+
+    #[test]
+    fn recent_keeps_the_last_entries() {
+        let mut r = Vec::new();
+        for g in 0..10 {
+            keep_recent(&mut r, &best(g as f32, 0.0, g), 4);
+        }
+        let g: Vec<u64> = r.iter().map(|b| b.generation).collect();
+        assert_eq!(g, vec![6, 7, 8, 9]);
+    }
+
+    #[test]
+    fn candidates_are_listed_once_each() {
+        let hall = vec![best(1.0, 3.0, 5), best(2.0, 2.0, 9)];
+        let recent = vec![best(2.0, 2.0, 9), best(3.0, 1.0, 10)];
+        let extra = vec![Candidate {
+            source: "cmaes mean".into(),
+            genes: [1.0; GENOME_LEN],
+            run_fitness: None,
+            generation: 10,
+        }];
+        let c = candidates(&hall, &recent, extra);
+        let names: Vec<&str> = c.iter().map(|c| c.source.as_str()).collect();
+        assert_eq!(names, vec!["best 1", "best 2", "generation 10"]);
+    }
+
+    /// Scores a genome by its first gene, with a seed-dependent disturbance, so the test
+    /// can check that the choice is made on the selection seeds.
+    struct FirstGene;
+    impl Evaluator for FirstGene {
+        fn evaluate(&self, jobs: &[Job]) -> Result<Vec<Outcome>, EvalError> {
+            Ok(jobs
+                .iter()
+                .map(|j| Outcome {
+                    fitness: f64::from(j.genes[0]) + (j.seed % 7) as f64 * 1e-3,
+                    distance_m: 0.0,
+                    speed_mps: 0.0,
+                    survived_s: j.episode_s,
+                })
+                .collect())
+        }
+    }
+
+    #[test]
+    fn the_best_mean_on_fresh_seeds_wins_not_the_best_run_fitness() {
+        // "best 1" was luckiest in the run but is worse on the selection seeds.
+        let hall = vec![best(1.0, 9.0, 3), best(2.0, 5.0, 4)];
+        let cfg = SelectConfig {
+            finalists: 2,
+            seeds: 3,
+            seconds: 7.0,
+        };
+        let s = select(candidates(&hall, &[], Vec::new()), &cfg, 42, &FirstGene)
+            .unwrap()
+            .unwrap();
+        assert_eq!(s.winner().source, "best 2");
+        assert_eq!(s.seeds, selection_seeds(42, 3));
+        assert_eq!(s.finalists[0].outcomes.len(), 3);
+        assert!(s.finalists.iter().all(|f| f.min_survived_s == 7.0));
+        // The selection seeds are not the validation's.
+        let v = crate::validate::validation_seeds(42, 3);
+        assert!(s.seeds.iter().all(|x| !v.contains(x)));
+        assert!(select(Vec::new(), &cfg, 42, &FirstGene).unwrap().is_none());
+    }
+}
