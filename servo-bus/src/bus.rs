@@ -311,6 +311,15 @@ pub struct Bus<T, C> {
     levels: [StatusReturnLevel; 254],
 }
 
+/// A register value checked against the control table (writable, in range) and encoded
+/// little-endian: the bytes and how many of them the register takes.
+fn checked_value(register: &Register, value: u16) -> Result<([u8; 2], usize), RegisterError> {
+    register.check_write(value)?;
+    let mut bytes = [0u8; 2];
+    let n = register.encode(value, &mut bytes);
+    Ok((bytes, n))
+}
+
 /// Most stale bytes thrown away before a request; a line that babbles more
 /// than this gets its request sent anyway and its reply judged on arrival.
 const MAX_STALE_BYTES: usize = 4 * MAX_PACKET_LEN;
@@ -468,9 +477,7 @@ where
         register: &Register,
         value: u16,
     ) -> Result<(), Error<T::Error>> {
-        register.check_write(value)?;
-        let mut bytes = [0u8; 2];
-        let n = register.encode(value, &mut bytes);
+        let (bytes, n) = checked_value(register, value)?;
         self.request(
             id,
             Instruction::Write {
@@ -499,9 +506,7 @@ where
         register: &Register,
         value: u16,
     ) -> Result<(), Error<T::Error>> {
-        register.check_write(value)?;
-        let mut bytes = [0u8; 2];
-        let n = register.encode(value, &mut bytes);
+        let (bytes, n) = checked_value(register, value)?;
         self.request(
             id,
             Instruction::RegWrite {
