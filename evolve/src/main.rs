@@ -36,8 +36,10 @@ struct Args {
     /// Print the default configuration, documented, and exit.
     #[arg(long)]
     print_default_config: bool,
-    /// Continue the run in this directory from its last checkpoint.
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "name", "seed", "generations", "strategy", "population"])]
+    /// Continue the run in this directory from its last checkpoint (with --generations:
+    /// to that many generations in all, e.g. to extend a finished run; the result is that
+    /// of a run started with that many).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "name", "seed", "strategy", "population"])]
     resume: Option<PathBuf>,
     /// Name of the run directory under --runs-dir (default: run-<UTC date and time>).
     #[arg(long)]
@@ -157,7 +159,12 @@ fn default_name() -> String {
 
 fn open_run(args: &Args) -> Result<Run> {
     if let Some(dir) = &args.resume {
-        return Run::resume(dir).with_context(|| format!("resuming {}", dir.display()));
+        let mut run = Run::resume(dir).with_context(|| format!("resuming {}", dir.display()))?;
+        if let Some(g) = args.generations {
+            run.set_generations(g)
+                .with_context(|| format!("extending {}", dir.display()))?;
+        }
+        return Ok(run);
     }
     let mut config = match &args.config {
         Some(path) => {

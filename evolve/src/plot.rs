@@ -1,23 +1,10 @@
 //! `fitness.png`: best, mean and worst fitness per generation, like the paper's Fig. 5.
 
 use std::path::Path;
-use std::sync::Once;
 
 use plotters::prelude::*;
 
 use crate::run::GenStats;
-
-fn register_font() {
-    static ONCE: Once = Once::new();
-    // DejaVu Sans ships inside the `dejavu` crate, so text needs no system fonts.
-    ONCE.call_once(|| {
-        let _ = plotters::style::register_font(
-            "sans-serif",
-            FontStyle::Normal,
-            dejavu::sans::regular(),
-        );
-    });
-}
 
 /// Draws the fitness curves of `history` to a PNG at `path`, atomically (drawn to a
 /// temporary file beside it, then renamed): it is redrawn after every generation.
@@ -31,7 +18,7 @@ pub fn fitness_png(path: &Path, history: &[GenStats]) -> Result<(), String> {
 }
 
 fn draw(path: &Path, history: &[GenStats]) -> Result<(), String> {
-    register_font();
+    sim_harness::filmstrip::register_font();
     let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
     let lo = history
         .iter()

@@ -242,6 +242,28 @@ impl Run {
         })
     }
 
+    /// Changes the generation budget of the run (to extend a finished run, or shorten
+    /// one), and rewrites `config.toml`. Refused below the generations already run. Nothing
+    /// in the search depends on the budget, so the result equals that of a run created
+    /// with it.
+    pub fn set_generations(&mut self, generations: u64) -> Result<(), RunError> {
+        if generations < self.state.generation {
+            return Err(RunError::Config(ConfigError::Range {
+                key: "run.generations",
+                message: format!(
+                    "the run has already done {} generations, cannot end at {generations}",
+                    self.state.generation
+                ),
+            }));
+        }
+        let mut config = self.config.clone();
+        config.run.generations = generations;
+        config.validate().map_err(RunError::Config)?;
+        write_atomic(&self.dir.join("config.toml"), config.to_toml().as_bytes())?;
+        self.config = config;
+        Ok(())
+    }
+
     /// The configuration.
     pub fn config(&self) -> &Config {
         &self.config
@@ -382,6 +404,8 @@ impl Run {
         }
         self.state.evaluations += jobs.len() as u64;
         self.state.generation += 1;
+        // A run continued past its end (more generations) chooses again at its new end.
+        self.state.selection = None;
         let stats = GenStats {
             generation: gen_no,
             evaluations: self.state.evaluations,

@@ -157,6 +157,37 @@ fn kill_9_then_resume_equals_an_uninterrupted_run() {
 }
 
 #[test]
+fn a_finished_run_extended_equals_a_longer_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut long = tiny_walk(StrategyKind::Cmaes);
+    long.run.generations = 6;
+    run_to_end(&tmp.path().join("long"), long.clone(), 2);
+
+    let dir = tmp.path().join("extended");
+    run_to_end(&dir, tiny_walk(StrategyKind::Cmaes), 2);
+    let first_choice = reproducible(&dir).selection;
+    let ev = LocalEvaluator::new(Problem::from_config(&long), 2).unwrap();
+    let mut run = Run::resume(&dir).unwrap();
+    assert!(
+        run.set_generations(3).is_err(),
+        "below the generations done"
+    );
+    run.set_generations(6).unwrap();
+    while !run.is_done() {
+        run.step(&ev).unwrap();
+    }
+    assert_eq!(run.state().selection, None, "the old choice is void");
+    run.select(&ev).unwrap();
+    let ext = reproducible(&dir);
+    assert_eq!(ext, reproducible(&tmp.path().join("long")));
+    assert_ne!(ext.selection, first_choice);
+    assert_eq!(
+        Config::from_toml(&std::fs::read_to_string(dir.join("config.toml")).unwrap()).unwrap(),
+        long
+    );
+}
+
+#[test]
 fn the_final_choice_is_made_on_fresh_seeds_and_becomes_best_json() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("r");
