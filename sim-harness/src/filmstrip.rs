@@ -4,13 +4,29 @@
 //! robot seen from ahead, its left on the right). Each panel is centred on the torso and
 //! spans 0.5 m; a grey line is the floor, a tick under each side view marks x = 0 (the
 //! start). Links are their collision boxes, projected; legs are blue (right) and red (left).
-//! There is no text: the frames are evenly spaced over the recording, first and last included.
+//! The frames are evenly spaced over the recording, first and last included; each side view
+//! is labelled with its time and the torso's x, each front view with its y.
 
 use std::path::Path;
+use std::sync::Once;
 
 use plotters::prelude::*;
 
 use crate::record::Recording;
+
+/// Registers DejaVu Sans (shipped inside the `dejavu` crate, so text needs no system fonts)
+/// as plotters' `"sans-serif"`, once per process. Every plot of the workspace calls this.
+pub fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // Fails only for a malformed font, and the font is a constant.
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+    });
+}
 
 /// Why a filmstrip cannot be drawn.
 #[derive(Debug)]
@@ -97,6 +113,7 @@ pub fn draw(rec: &Recording, out: &Path, frames: usize) -> Result<(), FilmstripE
             }
         })
         .collect();
+    register_font();
     let panel = 200u32;
     let root = BitMapBackend::new(out, (panel * frames as u32, 2 * panel)).into_drawing_area();
     let err = |e: &dyn std::fmt::Display| FilmstripError::Draw(e.to_string());
@@ -122,6 +139,13 @@ pub fn draw(rec: &Recording, out: &Path, frames: usize) -> Result<(), FilmstripE
                     f64::from(p[1] - centre[1])
                 }
             };
+            let label = if view == 0 {
+                format!("t {:.2} s   x {:+.2} m", f.t_s, centre[0])
+            } else {
+                format!("front   y {:+.2} m", centre[1])
+            };
+            area.draw(&Text::new(label, (6, 4), ("sans-serif", 13).into_font()))
+                .map_err(|e| err(&e))?;
             let mut chart = ChartBuilder::on(area)
                 .margin(4)
                 .build_cartesian_2d(-0.25f64..0.25f64, -0.02f64..0.48f64)
