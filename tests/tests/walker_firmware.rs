@@ -409,13 +409,16 @@ fn json_number(line: &str, key: &str) -> Option<f64> {
 /// The evolved walker on the emulated MCU against `sim-harness serve`, and the same
 /// genome in `sim-harness run`, both 10 s of gait: distances within 0.3 m.
 ///
-/// Ignored: the MCU's run falls after 3.6–6.6 s (0.23–0.70 m in 5 runs) where `run` walks
-/// 1.64 m, and `servo-bus play` against the same `serve` 1.47–1.70 m; not yet explained
-/// (see the firmware README). QEMU's tty backend sets the pty to 115200 bit/s and its
-/// PL011 does not change it, so `serve` is told `--baud 115200` (its servos would
-/// otherwise ignore a line at another rate than their Baud Rate register).
+/// Ignored: this genome's walk depends on its start too much for one run to stand for
+/// it. `sim-harness run` alone walks 0.20–1.79 m with settle times from 1 to 2 s (25
+/// of them, 7 the whole 10 s), 1.64 m at its default; against `serve` the MCU walked
+/// 0.36–1.75 m (17 runs) and `servo-bus play` 0.23–1.73 m (12 runs). See the firmware
+/// README (the MCU used to run its gait 5–17 % slow; fixed). QEMU's tty backend sets the
+/// pty to 115200 bit/s and its PL011 does not change it, so `serve` is told `--baud
+/// 115200` (its servos would otherwise ignore a line at another rate than their Baud
+/// Rate register).
 #[test]
-#[ignore = "the MCU's walk does not yet match sim-harness run (see the doc comment)"]
+#[ignore = "the walker genome's distance depends on its start phase (see the doc comment)"]
 fn the_emulated_mcu_walks_the_virtual_robot_as_far_as_sim_harness_run() {
     let root = workspace_root();
     let walker = root.join("evolve/examples/walker.json");
@@ -457,7 +460,11 @@ fn the_emulated_mcu_walks_the_virtual_robot_as_far_as_sim_harness_run() {
         "{}",
         String::from_utf8_lossy(&build.stderr)
     );
-    let sim = root.join("target/debug/sim-harness");
+    // Where that build put it: CARGO_TARGET_DIR (relative to the root, as cargo reads it)
+    // if set, else the workspace's target/.
+    let sim = std::env::var_os("CARGO_TARGET_DIR")
+        .map_or_else(|| root.join("target"), |d| root.join(d))
+        .join("debug/sim-harness");
 
     let seconds = "10";
     let run = run_with_timeout(

@@ -14,9 +14,10 @@
 //! 3. **Configure** each with [`startup::configure_servo`].
 //! 4. **Hold, torque on, ramp:** goals = present positions at the slow ramp speed,
 //!    torque on, then goals interpolated to the controller's step 0.
-//! 5. **Run:** one controller step per [`Ticker`] tick, at the genome's net rate,
-//!    each a SYNC_WRITE of Goal Position; between writes one servo is read (round
-//!    robin) so a servo error is seen within one sweep of the layout.
+//! 5. **Run:** the profile's Moving Speed and step 0 at the first [`Ticker`] tick,
+//!    then one controller step per tick, at the genome's net rate, each a SYNC_WRITE
+//!    of Goal Position; between writes one servo is read (round robin) so a servo
+//!    error is seen within one sweep of the layout.
 //! 6. **Safe stop** on a servo error, a silent servo or the end of the run: the last
 //!    goals again, held for [`Settings::hold_s`], then torque off.
 //!
@@ -346,17 +347,20 @@ where
                 return Ok((reason, 0));
             }
         }
+
+        // 5. The gait: at the next tick the profile's Moving Speed, then step 0 (the pose
+        // held), as `play` does, so the first new targets come one period after the
+        // speed changes; then one controller step per tick.
+        observe(Event::Running);
+        let run = |e| (Phase::Run, e);
+        self.wait();
         let moving = self.settings.profile.moving_speed;
         let speeds: [(Id, u16); J] = core::array::from_fn(|k| (self.ids[k], moving));
         self.bus
             .sync_write(&registers::MOVING_SPEED, &speeds)
             .map_err(ramp)?;
-
-        // 5. The gait: step 0, then one controller step per tick.
-        observe(Event::Running);
-        let run = |e| (Phase::Run, e);
         let goals = core::array::from_fn(|j| limits[j].goal(step0[j]));
-        if let Some(reason) = self.tick(&goals).map_err(run)? {
+        if let Some(reason) = self.write_and_monitor(&goals).map_err(run)? {
             return Ok((reason, 0));
         }
         let mut n = 0u32;
@@ -373,8 +377,21 @@ where
 
     /// Waits for the timer, sends `goals`, then reads one servo's state.
     fn tick(&mut self, goals: &[PositionTicks; J]) -> Result<Option<StopReason>, Error<T::Error>> {
+        self.wait();
+        self.write_and_monitor(goals)
+    }
+
+    /// Waits for the timer.
+    fn wait(&mut self) {
         let late = self.ticker.wait();
         self.missed_ticks = self.missed_ticks.saturating_add(late);
+    }
+
+    /// Sends `goals`, then reads one servo's state.
+    fn write_and_monitor(
+        &mut self,
+        goals: &[PositionTicks; J],
+    ) -> Result<Option<StopReason>, Error<T::Error>> {
         self.send(goals)?;
         self.monitor_one()
     }

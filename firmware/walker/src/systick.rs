@@ -2,6 +2,14 @@
 //! count kept by the SysTick interrupt, refined by its down-counter. Wraps after 2³²
 //! ms (49 days). [`start`] once, then [`now`] is a [`servo_bus::Clock`] (a plain
 //! `fn() -> Instant`) and [`SysTickTicker`] paces the controller.
+//!
+//! The count is only as good as the interrupts: a period that ends while the last
+//! one's interrupt is still pending is not counted, and the clock falls a millisecond
+//! behind. On silicon that takes interrupts masked for over a millisecond (this
+//! firmware masks them for microseconds at most). QEMU loses periods whenever the host
+//! runs it late: on a loaded 2-core host the count ran 5–17 % slow, by a different
+//! amount each run. A board can keep SysTick's wake-ups and put the ticker's deadlines
+//! on a better clock: [`SysTickTicker::with_clock`].
 
 use core::sync::atomic::{AtomicU32, Ordering};
 
@@ -51,19 +59,38 @@ pub fn now() -> Instant {
     }
 }
 
-/// Deadlines every `1 / hz` seconds on the SysTick time base, sleeping (WFI) until
-/// each; the SysTick interrupt wakes the core every millisecond.
-#[derive(Debug, Default)]
+/// Deadlines every `1 / hz` seconds on the SysTick time base (or another clock),
+/// sleeping (WFI) until each; the SysTick interrupt wakes the core every millisecond.
+#[derive(Debug)]
 pub struct SysTickTicker {
+    clock: fn() -> Instant,
     period_us: u64,
     next: u64,
     max_late_us: u64,
 }
 
+impl Default for SysTickTicker {
+    fn default() -> Self {
+        SysTickTicker::new()
+    }
+}
+
 impl SysTickTicker {
-    /// A ticker; [`Ticker::start`] sets its rate.
+    /// A ticker on [`now`]; [`Ticker::start`] sets its rate.
     pub fn new() -> Self {
-        SysTickTicker::default()
+        SysTickTicker::with_clock(now)
+    }
+
+    /// A ticker whose deadlines are on `clock` (which must never go backwards), still
+    /// woken by the SysTick interrupt ([`start`] it first): a wake-up that comes late
+    /// only makes that tick late, where a lost interrupt would slow [`now`] for good.
+    pub fn with_clock(clock: fn() -> Instant) -> Self {
+        SysTickTicker {
+            clock,
+            period_us: 0,
+            next: 0,
+            max_late_us: 0,
+        }
     }
 
     /// The latest [`Ticker::wait`] returned after its deadline, µs: how late a goal
@@ -78,14 +105,14 @@ impl Ticker for SysTickTicker {
         // The genome's net rate was validated; 50 Hz only guards a nonsense value.
         let hz = if hz.is_finite() && hz > 0.0 { hz } else { 50.0 };
         self.period_us = ((1e6 / hz) as u64).max(1);
-        self.next = now().total_micros() + self.period_us;
+        self.next = (self.clock)().total_micros() + self.period_us;
     }
 
     fn wait(&mut self) -> u32 {
-        let mut t = now().total_micros();
+        let mut t = (self.clock)().total_micros();
         while t < self.next {
             cortex_m::asm::wfi();
-            t = now().total_micros();
+            t = (self.clock)().total_micros();
         }
         self.max_late_us = self.max_late_us.max(t - self.next);
         let late = ((t - self.next) / self.period_us.max(1)) as u32;

@@ -4,6 +4,11 @@
 //! `-serial unix:/tmp/ax.sock` or `-serial /dev/pts/N`.
 //!
 //! This board is QEMU's: it uses the reset clock QEMU models and does not start the PLL.
+//! Its clock is the host's (semihosting `SYS_ELAPSED`), not SysTick's count: QEMU loses
+//! SysTick interrupts when the host runs it late, and that count fell 5–17 % behind the
+//! host's time on a loaded machine, so the gait ran that much slower than a host peer
+//! (`sim-harness serve`, whose robot runs in real time) expects. SysTick still wakes
+//! the core.
 #![no_std]
 #![no_main]
 
@@ -38,6 +43,14 @@ fn main() -> ! {
         exit(false)
     };
     systick::start(core.SYST, SYSCLK_HZ);
+    let clock: fn() -> servo_bus::Instant = if host_clock::start() {
+        host_clock::now
+    } else {
+        log(format_args!(
+            "no host clock over semihosting: SysTick's count, slow when QEMU is late"
+        ));
+        systick::now
+    };
     let Some(uart) = uart0::Uart0::take() else {
         exit(false)
     };
@@ -49,12 +62,12 @@ fn main() -> ! {
         retries: 2,
         ..Config::default()
     };
-    let mut bus = Bus::new(uart, systick::now, config);
+    let mut bus = Bus::new(uart, clock, config);
     let settings = Settings {
         net_updates: Some(NET_UPDATES),
         ..Settings::default()
     };
-    let mut ticker = systick::SysTickTicker::new();
+    let mut ticker = systick::SysTickTicker::with_clock(clock);
     let result = walker::walk(
         &mut bus,
         walker::GENOME,
@@ -94,6 +107,59 @@ fn exit(ok: bool) -> ! {
     });
     loop {
         cortex_m::asm::wfi();
+    }
+}
+
+/// The host's monotonic clock, read over semihosting: `SYS_TICKFREQ` and `SYS_ELAPSED`
+/// (Arm semihosting v2, operations 0x31 and 0x30). QEMU answers them from its host
+/// clock in nanoseconds since start-up, whether or not it runs the guest on time.
+mod host_clock {
+    use core::cell::Cell;
+    use core::sync::atomic::{AtomicU32, Ordering};
+
+    use cortex_m::interrupt::{self, Mutex};
+    use cortex_m_semihosting::{nr, syscall1};
+    use servo_bus::Instant;
+
+    /// Host ticks per microsecond, set by [`start`].
+    static TICKS_PER_US: AtomicU32 = AtomicU32::new(1);
+    /// The latest reading, µs: the clock never goes backwards, even if a call fails.
+    static LAST_US: Mutex<Cell<u64>> = Mutex::new(Cell::new(0));
+
+    /// Whether the host has the clock, at a whole number of ticks per microsecond.
+    pub fn start() -> bool {
+        // SAFETY: SYS_TICKFREQ takes no parameter block (r1 = 0) and touches no memory;
+        // it returns the tick rate, or -1 if the host has none.
+        let hz = unsafe { syscall1(nr::TICKFREQ, 0) };
+        let Ok(hz) = u32::try_from(hz) else {
+            return false;
+        };
+        if hz < 1_000_000 || hz % 1_000_000 != 0 {
+            return false;
+        }
+        TICKS_PER_US.store(hz / 1_000_000, Ordering::Relaxed);
+        elapsed().is_some()
+    }
+
+    /// Host ticks since QEMU started, or `None` if the call failed.
+    fn elapsed() -> Option<u64> {
+        let mut ticks = [0u32; 2];
+        // SAFETY: SYS_ELAPSED writes two words (low, high) at the address in r1, which
+        // is `ticks`: live, aligned and writable for the call. It returns 0 or -1.
+        let status = unsafe { syscall1(nr::ELAPSED, ticks.as_mut_ptr() as usize) };
+        (status == 0).then(|| u64::from(ticks[0]) | u64::from(ticks[1]) << 32)
+    }
+
+    /// Microseconds since QEMU started, as a `servo_bus::Clock`.
+    pub fn now() -> Instant {
+        let per_us = u64::from(TICKS_PER_US.load(Ordering::Relaxed).max(1));
+        let read = elapsed().map(|t| t / per_us);
+        interrupt::free(|cs| {
+            let last = LAST_US.borrow(cs);
+            let us = read.unwrap_or(0).max(last.get());
+            last.set(us);
+            Instant::from_micros(us)
+        })
     }
 }
 
