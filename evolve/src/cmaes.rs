@@ -74,7 +74,8 @@ pub struct CmaesSettings {
     pub max_restarts: u32,
     /// Restart when σ·max(D) falls below this.
     pub tol_x: f64,
-    /// Restart after this many generations without improvement.
+    /// Restart when the median fitness of the last half of this many generations is no
+    /// better than that of the first half (see [`Cmaes::tell`]).
     pub stagnation_generations: u64,
 }
 
@@ -93,8 +94,9 @@ pub struct Cmaes {
     /// Generations since the current (re)start.
     generation: u64,
     restarts: u32,
-    best_since_restart: f64,
-    last_improvement: u64,
+    /// The median fitness of every generation since the current (re)start.
+    #[serde(default)]
+    medians: Vec<f64>,
     /// The candidates handed out by the last `ask`, awaiting `tell`.
     pending: Vec<DVector<f64>>,
 }
@@ -120,8 +122,7 @@ impl Cmaes {
             ps: DVector::zeros(0),
             generation: 0,
             restarts: 0,
-            best_since_restart: f64::NEG_INFINITY,
-            last_improvement: 0,
+            medians: Vec::new(),
             pending: Vec::new(),
             settings,
         };
@@ -141,8 +142,7 @@ impl Cmaes {
         self.pc = DVector::zeros(n);
         self.ps = DVector::zeros(n);
         self.generation = 0;
-        self.best_since_restart = f64::NEG_INFINITY;
-        self.last_improvement = 0;
+        self.medians.clear();
         self.pending.clear();
     }
 
@@ -245,16 +245,12 @@ impl Cmaes {
         self.d = eig.eigenvalues.map(|e| e.max(1e-300).sqrt());
         self.generation += 1;
 
-        let best = key(order[0]);
-        if best > self.best_since_restart {
-            self.best_since_restart = best;
-            self.last_improvement = self.generation;
-        }
         self.pending.clear();
 
+        self.medians.push(key(order[order.len() / 2]));
+
         let converged = self.step_size() < self.settings.tol_x;
-        let stagnated =
-            self.generation - self.last_improvement >= self.settings.stagnation_generations;
+        let stagnated = self.stagnated();
         let cond = self.d.max() / self.d.min();
         let ill = !cond.is_finite() || cond > 1e7 || !self.sigma.is_finite();
         if (converged || stagnated || ill) && self.restarts < self.settings.max_restarts {
@@ -265,4 +261,31 @@ impl Cmaes {
         }
         false
     }
+
+    /// Stagnation, judged on the generations' median fitness rather than on the best
+    /// fitness ever seen: with noisy fitness the best is a lucky draw that later, better
+    /// generations may not beat for a long time, and a restart then throws away a search
+    /// that is still improving. Over the last `stagnation_generations` generations, the
+    /// median of the recent half's medians must beat the median of the older half's (the
+    /// idea of Hansen's TolStagnation).
+    fn stagnated(&self) -> bool {
+        let window = self.settings.stagnation_generations.max(2) as usize;
+        if self.medians.len() < window {
+            return false;
+        }
+        let recent = &self.medians[self.medians.len() - window..];
+        let (older, newer) = recent.split_at(window / 2);
+        median(newer) <= median(older)
+    }
+}
+
+/// The median of a non-empty slice (the upper one for an even length); NaN counts as
+/// the smallest.
+fn median(v: &[f64]) -> f64 {
+    let mut s: Vec<f64> = v
+        .iter()
+        .map(|x| if x.is_nan() { f64::NEG_INFINITY } else { *x })
+        .collect();
+    s.sort_by(f64::total_cmp);
+    s.get(s.len() / 2).copied().unwrap_or(f64::NEG_INFINITY)
 }

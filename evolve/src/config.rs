@@ -179,7 +179,7 @@ impl Default for RunConfig {
     fn default() -> Self {
         RunConfig {
             seed: 1,
-            generations: 200,
+            generations: 320,
             max_evaluations: 0,
             threads: 0,
         }
@@ -217,7 +217,7 @@ impl Default for CmaesConfig {
             oscillator_scale: 0.1,
             max_restarts: 4,
             tol_x: 1e-9,
-            stagnation_generations: 40,
+            stagnation_generations: 100,
         }
     }
 }
@@ -225,11 +225,11 @@ impl Default for CmaesConfig {
 impl Default for FitnessConfig {
     fn default() -> Self {
         FitnessConfig {
-            seeds_per_genome: 2,
+            seeds_per_genome: 3,
             aggregate: Aggregate::Mean,
             episode_start_s: 5.0,
-            episode_end_s: 20.0,
-            episode_ramp_generations: 60,
+            episode_end_s: 30.0,
+            episode_ramp_generations: 100,
             noise: Noise::Paper,
             backlash_deg: 1.0,
         }
@@ -241,7 +241,7 @@ impl Default for SelectConfig {
         SelectConfig {
             finalists: 8,
             seeds: 4,
-            seconds: 60.0,
+            seconds: 120.0,
         }
     }
 }
@@ -422,7 +422,7 @@ const DEFAULT_CONFIG_DOC: &str = r#"# evolve configuration. Every key is optiona
 
 [run]
 seed = 1               # master seed; every random number derives from it
-generations = 200      # generations to run (about 10 min on 2 cores)
+generations = 320      # generations to run (about an hour on 2 cores; a first walker in minutes)
 max_evaluations = 0    # stop after this many episodes (0 = no limit)
 threads = 0            # local evaluator threads (0 = one per core); results do not depend on it
 
@@ -445,14 +445,14 @@ sigma0 = 0.1                 # initial step size
 oscillator_scale = 0.1       # initial spread of the 4 oscillator weights relative to the rest
 max_restarts = 4             # IPOP restarts (each doubles the population)
 tol_x = 1e-9                 # restart when the search distribution is this narrow
-stagnation_generations = 40  # restart after this many generations without improvement
+stagnation_generations = 100 # restart when the median fitness stopped rising over this many generations
 
 [fitness]
-seeds_per_genome = 2         # noise seeds (episodes) per genome
+seeds_per_genome = 3         # noise seeds (episodes) per genome
 aggregate = "mean"           # "mean" or "min" over those episodes
 episode_start_s = 5.0        # episode length in generation 0, simulated seconds
-episode_end_s = 20.0         # episode length after the ramp
-episode_ramp_generations = 60
+episode_end_s = 30.0         # episode length after the ramp
+episode_ramp_generations = 100
 noise = "paper"              # "none", "paper" or "strong"
 backlash_deg = 1.0           # gear backlash of every servo, degrees
 
@@ -462,7 +462,7 @@ finalists = 8                # at the end, the run's 8 best distinct genomes, th
                              # same fresh seeds; the best mean becomes best.json (0: keep the
                              # single best evaluation of the run)
 seeds = 4                    # fresh noise seeds per finalist
-seconds = 60.0               # simulated seconds per finalist episode
+seconds = 120.0              # simulated seconds per finalist episode
 
 [validate]
 enabled = true               # robustness check of the best genome at the end
@@ -530,8 +530,8 @@ mod tests {
     fn episode_schedule_ramps_linearly() {
         let c = Config::default();
         assert_eq!(c.episode_seconds(0), 5.0);
-        assert_eq!(c.episode_seconds(30), 12.5);
-        assert_eq!(c.episode_seconds(60), 20.0);
-        assert_eq!(c.episode_seconds(1000), 20.0);
+        assert_eq!(c.episode_seconds(50), 17.5);
+        assert_eq!(c.episode_seconds(100), 30.0);
+        assert_eq!(c.episode_seconds(1000), 30.0);
     }
 }
