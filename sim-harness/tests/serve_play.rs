@@ -13,15 +13,14 @@ use std::time::{Duration, Instant};
 
 use controller::Genome;
 
-/// Robot seconds of gait. The walker's own episode is chaotic beyond this: moving its start
-/// by one physics step makes it fall at 4.5-7 s of an 8 s run (README).
-const SECONDS: f64 = 4.0;
+/// Robot seconds of gait.
+const SECONDS: f64 = 10.0;
 /// Both sides run this many times faster than real time.
-const SPEEDUP: &str = "2";
-/// |distance(play + serve) − distance(run)| allowed, m. `run` itself walks 0.41-0.53 m
-/// (nominal 0.454 m) when its start moves by up to ±3 physics steps, which is what bus
-/// delivery does to goals (README, "Serving the robot on a bus").
-const DISTANCE_TOLERANCE_M: f64 = 0.08;
+const SPEEDUP: &str = "1";
+/// |distance(play + serve) − distance(run)| allowed, m. `run` itself walks 0.668-0.784 m
+/// (0.680 m with the default 1 s settle) when its start moves by 1 to 60 physics steps,
+/// and bus delivery moves each goal by up to a step (README, "Serving the robot on a bus").
+const DISTANCE_TOLERANCE_M: f64 = 0.12;
 
 fn sim_harness() -> Command {
     Command::new(env!("CARGO_BIN_EXE_sim-harness"))
@@ -213,26 +212,30 @@ fn both_ways(
 fn check(s: &Settings) {
     let (genome, g) = genome_file();
     let net_period_s = 1.0 / f64::from(g.net_rate_hz());
-    // A goal write a whole bus period late (a scheduling stall of the host: the machine
-    // this runs on is shared) is a beat of the gait missed, which this fragile walker does
-    // not survive; such an attempt says nothing about the simulation, so it is repeated.
+    // A goal write a whole net period late, by play (an overrun) or by serve not reading
+    // the bus for a period (a scheduling stall of the host: the machine this runs on is
+    // shared), is a beat of the gait missed; such an attempt says nothing about the
+    // simulation, so it is repeated.
     let mut attempts = Vec::new();
     let (run, served) = loop {
         let (run, served, report) = both_ways(&genome, net_period_s, s);
         let overruns = report["timing"]["overruns"]
             .as_u64()
             .expect("play reports timing");
-        if overruns == 0 {
+        let gap_ms = served["longest_bus_gap_ms"]
+            .as_f64()
+            .expect("serve reports its longest bus gap");
+        if overruns == 0 && gap_ms < net_period_s * 1e3 {
             break (run, served);
         }
         eprintln!(
-            "retrying: play's goal writes overran ({})",
+            "retrying: play's goal writes overran ({}) or serve stalled ({gap_ms} ms)",
             report["timing"]
         );
-        attempts.push(report["timing"].clone());
+        attempts.push((report["timing"].clone(), gap_ms));
         assert!(
             attempts.len() < 4,
-            "every attempt had goal writes a bus period late (host too loaded): {attempts:?}"
+            "every attempt had goal writes a net period late (host too loaded): {attempts:?}"
         );
     };
     let d_run = run["distance_m"].as_f64().expect("distance");
@@ -263,7 +266,6 @@ fn check(s: &Settings) {
 }
 
 #[test]
-#[ignore = "the walker falls over the bus in about a third of the runs (README, end-to-end test)"]
 fn play_against_serve_walks_like_run_without_noise() {
     check(&Settings {
         noise: "none",

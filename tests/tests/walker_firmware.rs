@@ -406,19 +406,19 @@ fn json_number(line: &str, key: &str) -> Option<f64> {
     rest[..end].trim().parse().ok()
 }
 
+/// |distance on the MCU − distance in `sim-harness run`| allowed, m: `run` itself walks
+/// 0.668–0.784 m (0.680 m at its default 1 s settle) when only its start moves by 1 to
+/// 60 physics steps, and over the bus each goal lands up to a physics step early or late
+/// (the same bound as `sim-harness/tests/serve_play.rs`).
+const DISTANCE_TOLERANCE_M: f64 = 0.12;
+
 /// The evolved walker on the emulated MCU against `sim-harness serve`, and the same
-/// genome in `sim-harness run`, both 10 s of gait: distances within 0.3 m.
-///
-/// Ignored: this genome's walk depends on its start too much for one run to stand for
-/// it. `sim-harness run` alone walks 0.20–1.79 m with settle times from 1 to 2 s (25
-/// of them, 7 the whole 10 s), 1.64 m at its default; against `serve` the MCU walked
-/// 0.36–1.75 m (17 runs) and `servo-bus play` 0.23–1.73 m (12 runs). See the firmware
-/// README (the MCU used to run its gait 5–17 % slow; fixed). QEMU's tty backend sets the
-/// pty to 115200 bit/s and its PL011 does not change it, so `serve` is told `--baud
-/// 115200` (its servos would otherwise ignore a line at another rate than their Baud
-/// Rate register).
+/// genome in `sim-harness run`, both 10 s of gait: both walk the whole 10 s, and the
+/// distances agree within [`DISTANCE_TOLERANCE_M`]. Measured (firmware README): run 0.680
+/// m; the MCU 0.643–0.761 m in 6 runs. QEMU's tty backend sets the pty to 115200 bit/s and
+/// its PL011 does not change it, so `serve` is told `--baud 115200` (its servos would
+/// otherwise ignore a line at another rate than their Baud Rate register).
 #[test]
-#[ignore = "the walker genome's distance depends on its start phase (see the doc comment)"]
 fn the_emulated_mcu_walks_the_virtual_robot_as_far_as_sim_harness_run() {
     let root = workspace_root();
     let walker = root.join("evolve/examples/walker.json");
@@ -477,57 +477,85 @@ fn the_emulated_mcu_walks_the_virtual_robot_as_far_as_sim_harness_run() {
     let run_out = String::from_utf8_lossy(&run.stdout).to_string();
     let run_m = json_number(&run_out, "distance_m").expect("run prints distance_m");
 
-    let dir = std::env::temp_dir().join(format!("walker-serve-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let link = dir.join("ax");
-    let mut serve = Command::new(&sim)
-        .args([
-            "serve",
-            "--json",
-            "--seconds",
-            seconds,
-            "--baud",
-            "115200",
-            "--link",
-        ])
-        .arg(&link)
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .expect("start sim-harness serve");
-    let mut stdout = serve.stdout.take().expect("serve stdout");
-    let mut first = Vec::new();
-    let mut byte = [0u8; 1];
-    while stdout.read(&mut byte).map(|n| n == 1).unwrap_or(false) && byte[0] != b'\n' {
-        first.push(byte[0]);
-    }
-    let pty = std::fs::canonicalize(&link).expect("serve links its pty");
-    let mcu = run_with_timeout(
-        Command::new("qemu-system-arm")
-            .args(["-cpu", "cortex-m3", "-machine", "lm3s6965evb", "-nographic"])
+    let session = |attempt: usize| -> (String, String) {
+        let dir =
+            std::env::temp_dir().join(format!("walker-serve-{}-{attempt}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let link = dir.join("ax");
+        let mut serve = Command::new(&sim)
             .args([
-                "-monitor",
-                "none",
-                "-semihosting-config",
-                "enable=on,target=native",
+                "serve",
+                "--json",
+                "--seconds",
+                seconds,
+                "--baud",
+                "115200",
+                "--link",
             ])
-            .arg("-serial")
-            .arg(&pty)
-            .arg("-kernel")
-            .arg(&elf),
-        Duration::from_secs(120),
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
-    let mut rest = String::new();
-    let _ = stdout.read_to_string(&mut rest);
-    let _ = serve.wait();
-    let _ = std::fs::remove_dir_all(&dir);
-    let mcu_log = String::from_utf8_lossy(&mcu.stdout);
-    assert!(mcu.status.success(), "{mcu_log}");
-    let served = rest.lines().last().unwrap_or("");
-    let serve_m = json_number(served, "distance_m").unwrap_or_else(|| panic!("{served}"));
+            .arg(&link)
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .expect("start sim-harness serve");
+        let mut stdout = serve.stdout.take().expect("serve stdout");
+        let mut first = Vec::new();
+        let mut byte = [0u8; 1];
+        while stdout.read(&mut byte).map(|n| n == 1).unwrap_or(false) && byte[0] != b'\n' {
+            first.push(byte[0]);
+        }
+        let pty = std::fs::canonicalize(&link).expect("serve links its pty");
+        let mcu = run_with_timeout(
+            Command::new("qemu-system-arm")
+                .args(["-cpu", "cortex-m3", "-machine", "lm3s6965evb", "-nographic"])
+                .args([
+                    "-monitor",
+                    "none",
+                    "-semihosting-config",
+                    "enable=on,target=native",
+                ])
+                .arg("-serial")
+                .arg(&pty)
+                .arg("-kernel")
+                .arg(&elf),
+            Duration::from_secs(120),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let mut rest = String::new();
+        let _ = stdout.read_to_string(&mut rest);
+        let _ = serve.wait();
+        let _ = std::fs::remove_dir_all(&dir);
+        let mcu_log = String::from_utf8_lossy(&mcu.stdout);
+        assert!(mcu.status.success(), "{mcu_log}");
+        (
+            rest.lines().last().unwrap_or("").to_string(),
+            mcu_log.to_string(),
+        )
+    };
+    // A host stall that keeps serve from reading the bus for a whole net period is a beat
+    // of the gait missed, which says nothing about the firmware: such an attempt is
+    // repeated, at most 3 times.
+    let mut stalls = Vec::new();
+    let (served, mcu_log) = loop {
+        let (served, mcu_log) = session(stalls.len());
+        let gap = json_number(&served, "longest_bus_gap_ms").unwrap_or_else(|| panic!("{served}"));
+        if gap < 100.0 {
+            break (served, mcu_log);
+        }
+        eprintln!("retrying: serve did not read the bus for {gap} ms");
+        stalls.push(gap);
+        assert!(stalls.len() < 3, "every attempt stalled: {stalls:?} ms");
+    };
+    let serve_m = json_number(&served, "distance_m").unwrap_or_else(|| panic!("{served}"));
     println!("{mcu_log}sim-harness run: {run_out}\nserve (QEMU MCU): {served}");
     assert!(
-        (serve_m - run_m).abs() <= 0.3,
+        run_out.contains("\"aborted\":null"),
+        "the walker walks its 10 s in run: {run_out}"
+    );
+    assert!(
+        served.contains("\"aborted\":null"),
+        "and on the MCU: {served}"
+    );
+    assert!(
+        (serve_m - run_m).abs() <= DISTANCE_TOLERANCE_M,
         "the MCU walked {serve_m:.3} m, sim-harness run {run_m:.3} m"
     );
 }
