@@ -411,12 +411,18 @@ fn cmd_validate(a: ValidateArgs) -> Result<ExitCode> {
                 m.survived_s, m.fitness
             );
         }
+        let path_checked = a.sim.max_lateral_m.is_finite() || a.sim.max_heading_deg.is_finite();
         println!(
-            "verdict: {} ({} of {} seeds × {} s without a fall or losing the path)",
+            "verdict: {} ({} of {} seeds × {} s without a fall{})",
             if robust { "ROBUST" } else { "NOT ROBUST" },
             results.iter().filter(|(_, m)| m.aborted.is_none()).count(),
             a.seeds,
-            a.seconds
+            a.seconds,
+            if path_checked {
+                " or losing the path"
+            } else {
+                "; path not checked"
+            }
         );
     }
     Ok(if robust {
