@@ -478,16 +478,7 @@ where
         value: u16,
     ) -> Result<(), Error<T::Error>> {
         let (bytes, n) = checked_value(register, value)?;
-        self.request(
-            id,
-            Instruction::Write {
-                address: register.address,
-                data: &bytes[..n],
-            },
-            &mut [],
-        )?;
-        self.note_write(id, register.address, &bytes[..n]);
-        Ok(())
+        self.write_bytes(id, register.address, &bytes[..n])
     }
 
     /// WRITE raw bytes from `address`; they must cover whole writable

@@ -1,52 +1,14 @@
 //! The `servo-bus` binary against `servo-bus emulate`, over a real pty.
 //! Every child process wait is bounded; a hang fails the test.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Output, Stdio};
-use std::sync::mpsc;
+use std::process::{Command, Output, Stdio};
 use std::thread;
 use std::time::{Duration, Instant};
 
-const BIN: &str = env!("CARGO_BIN_EXE_servo-bus");
+mod common;
+use common::{BIN, Emulate};
+
 const LIMIT: Duration = Duration::from_secs(20);
-
-/// A running `servo-bus emulate`, killed on drop.
-struct Emulate {
-    child: Child,
-    path: String,
-}
-
-impl Emulate {
-    fn start(args: &[&str]) -> Emulate {
-        let mut child = Command::new(BIN)
-            .arg("emulate")
-            .args(args)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
-        let stdout = child.stdout.take().unwrap();
-        let (tx, rx) = mpsc::channel();
-        thread::spawn(move || {
-            let mut line = String::new();
-            let _ = BufReader::new(stdout).read_line(&mut line);
-            let _ = tx.send(line);
-        });
-        let line = rx
-            .recv_timeout(LIMIT)
-            .expect("emulate printed its pty path");
-        let path = line.trim().to_owned();
-        assert!(path.starts_with("/dev/"), "{path:?}");
-        Emulate { child, path }
-    }
-}
-
-impl Drop for Emulate {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
 
 /// Runs the CLI to completion, killing it if it runs past `LIMIT`.
 fn cli(port: &str, args: &[&str]) -> Output {
@@ -80,7 +42,7 @@ fn stderr(o: &Output) -> String {
 
 #[test]
 fn scan_19_sync_write_19_then_read_back() {
-    let emu = Emulate::start(&["--ids", "1-19"]);
+    let emu = Emulate::start(&["--ids", "1-19"], LIMIT);
     let out = cli(&emu.path, &["--json", "scan", "--ids", "0-30"]);
     assert!(out.status.success(), "{}", stderr(&out));
     let found: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
@@ -111,7 +73,7 @@ fn scan_19_sync_write_19_then_read_back() {
 
 #[test]
 fn commands_and_exit_codes() {
-    let emu = Emulate::start(&["--ids", "1-3", "--silent", "2"]);
+    let emu = Emulate::start(&["--ids", "1-3", "--silent", "2"], LIMIT);
     let out = cli(&emu.path, &["ping", "1"]);
     assert!(out.status.success());
     assert_eq!(stdout(&out).trim(), "servo 1 answered");
@@ -190,7 +152,7 @@ fn missing_port_is_explained() {
 
 #[test]
 fn faults_give_errors_and_never_hang() {
-    let emu = Emulate::start(&["--ids", "1", "--corrupt", "1", "--seed", "3"]);
+    let emu = Emulate::start(&["--ids", "1", "--corrupt", "1", "--seed", "3"], LIMIT);
     for _ in 0..3 {
         let out = cli(&emu.path, &["--retries", "0", "read", "1", "model_number"]);
         let code = out.status.code();
@@ -200,7 +162,7 @@ fn faults_give_errors_and_never_hang() {
             stderr(&out)
         );
     }
-    let emu = Emulate::start(&["--ids", "1", "--drop-bytes", "1", "--seed", "4"]);
+    let emu = Emulate::start(&["--ids", "1", "--drop-bytes", "1", "--seed", "4"], LIMIT);
     let out = cli(&emu.path, &["--retries", "2", "ping", "1"]);
     assert!(
         matches!(out.status.code(), Some(3 | 4 | 6)),
@@ -208,7 +170,10 @@ fn faults_give_errors_and_never_hang() {
         stderr(&out)
     );
     // A lossy link still works with retries.
-    let emu = Emulate::start(&["--ids", "1", "--drop-replies", "0.3", "--seed", "5"]);
+    let emu = Emulate::start(
+        &["--ids", "1", "--drop-replies", "0.3", "--seed", "5"],
+        LIMIT,
+    );
     for _ in 0..5 {
         let out = cli(&emu.path, &["--retries", "10", "read", "1", "model_number"]);
         assert!(out.status.success(), "{}", stderr(&out));
@@ -218,7 +183,7 @@ fn faults_give_errors_and_never_hang() {
 #[test]
 fn link_symlink_is_made_and_removed_on_interrupt() {
     let link = std::env::temp_dir().join(format!("servo-bus-test-link-{}", std::process::id()));
-    let mut emu = Emulate::start(&["--ids", "5", "--link", link.to_str().unwrap()]);
+    let mut emu = Emulate::start(&["--ids", "5", "--link", link.to_str().unwrap()], LIMIT);
     assert_eq!(
         std::fs::read_link(&link).unwrap().to_str().unwrap(),
         emu.path
@@ -240,7 +205,7 @@ fn link_symlink_is_made_and_removed_on_interrupt() {
 
 #[test]
 fn scan_across_baud_rates() {
-    let emu = Emulate::start(&["--ids", "1-2", "--baud", "57600"]);
+    let emu = Emulate::start(&["--ids", "1-2", "--baud", "57600"], LIMIT);
     let out = cli(
         &emu.path,
         &["--json", "scan", "--ids", "0-4", "--bauds", "1000000,57600"],

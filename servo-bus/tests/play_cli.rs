@@ -12,50 +12,14 @@ use controller::{BIOLOID_19, BioloidController, Genome};
 use servo_bus::PositionTicks;
 use servo_bus::startup::GoalLimits;
 
-const BIN: &str = env!("CARGO_BIN_EXE_servo-bus");
+mod common;
+use common::{BIN, Emulate};
+
 const LIMIT: Duration = Duration::from_secs(60);
 const GOLDEN: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../controller/tests/golden/genome.json"
 );
-
-/// A running `servo-bus emulate`, killed on drop.
-struct Emulate {
-    child: Child,
-    path: String,
-}
-
-impl Emulate {
-    fn start(args: &[&str]) -> Emulate {
-        let mut child = Command::new(BIN)
-            .arg("emulate")
-            .args(args)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
-        let stdout = child.stdout.take().unwrap();
-        let (tx, rx) = mpsc::channel();
-        thread::spawn(move || {
-            let mut line = String::new();
-            let _ = BufReader::new(stdout).read_line(&mut line);
-            let _ = tx.send(line);
-        });
-        let line = rx
-            .recv_timeout(LIMIT)
-            .expect("emulate printed its pty path");
-        let path = line.trim().to_owned();
-        assert!(path.starts_with("/dev/"), "{path:?}");
-        Emulate { child, path }
-    }
-}
-
-impl Drop for Emulate {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
 
 fn spawn(port: &str, args: &[&str]) -> Child {
     Command::new(BIN)
@@ -109,7 +73,7 @@ fn read(port: &str, id: u8, register: &str) -> u64 {
 
 #[test]
 fn plays_the_golden_genome_then_leaves_the_last_goals_and_torque_off() {
-    let emu = Emulate::start(&["--ids", "1-19"]);
+    let emu = Emulate::start(&["--ids", "1-19"], LIMIT);
     let csv = scratch("log.csv");
     let csv_arg = csv.to_str().unwrap();
     let out = cli(
@@ -182,7 +146,7 @@ fn plays_the_golden_genome_then_leaves_the_last_goals_and_torque_off() {
 
 #[test]
 fn start_up_failures_have_their_exit_codes() {
-    let emu = Emulate::start(&["--ids", "1-19", "--silent", "19"]);
+    let emu = Emulate::start(&["--ids", "1-19", "--silent", "19"], LIMIT);
     let out = cli(&emu.path, &["play", "--genome", GOLDEN, "--seconds", "1"]);
     assert_eq!(out.status.code(), Some(3), "{}", stderr(&out));
     assert!(
@@ -228,7 +192,7 @@ fn start_up_failures_have_their_exit_codes() {
 
 #[test]
 fn ctrl_c_stops_safely_with_exit_130() {
-    let emu = Emulate::start(&["--ids", "1-19"]);
+    let emu = Emulate::start(&["--ids", "1-19"], LIMIT);
     let mut child = spawn(&emu.path, &["play", "--genome", GOLDEN, "--hold-s", "0.1"]);
     let pid = child.id().to_string();
     let pipe = child.stderr.take().unwrap();
