@@ -7,29 +7,20 @@ use std::time::{Duration, Instant};
 
 mod common;
 use common::{BIN, Emulate};
+use integration_tests::wait_with_timeout;
 
 const LIMIT: Duration = Duration::from_secs(20);
 
 /// Runs the CLI to completion, killing it if it runs past `LIMIT`.
 fn cli(port: &str, args: &[&str]) -> Output {
-    let mut child = Command::new(BIN)
+    let child = Command::new(BIN)
         .args(["--port", port, "--timeout-ms", "150"])
         .args(args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let start = Instant::now();
-    loop {
-        if child.try_wait().unwrap().is_some() {
-            return child.wait_with_output().unwrap();
-        }
-        if start.elapsed() > LIMIT {
-            let _ = child.kill();
-            panic!("servo-bus {args:?} hung");
-        }
-        thread::sleep(Duration::from_millis(5));
-    }
+    wait_with_timeout(child, LIMIT).unwrap_or_else(|e| panic!("servo-bus {args:?} hung: {e}"))
 }
 
 fn stdout(o: &Output) -> String {

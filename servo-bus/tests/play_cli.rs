@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Output, Stdio};
 use std::sync::mpsc;
 use std::thread;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use controller::{BIOLOID_19, BioloidController, Genome};
 use servo_bus::PositionTicks;
@@ -14,6 +14,7 @@ use servo_bus::startup::GoalLimits;
 
 mod common;
 use common::{BIN, Emulate};
+use integration_tests::wait_with_timeout;
 
 const LIMIT: Duration = Duration::from_secs(60);
 const GOLDEN: &str = concat!(
@@ -32,18 +33,8 @@ fn spawn(port: &str, args: &[&str]) -> Child {
 }
 
 /// Waits for the child, killing it if it runs past `LIMIT`.
-fn finish(mut child: Child, what: &str) -> Output {
-    let start = Instant::now();
-    loop {
-        if child.try_wait().unwrap().is_some() {
-            return child.wait_with_output().unwrap();
-        }
-        if start.elapsed() > LIMIT {
-            let _ = child.kill();
-            panic!("servo-bus {what} hung");
-        }
-        thread::sleep(Duration::from_millis(10));
-    }
+fn finish(child: Child, what: &str) -> Output {
+    wait_with_timeout(child, LIMIT).unwrap_or_else(|e| panic!("servo-bus {what} hung: {e}"))
 }
 
 fn cli(port: &str, args: &[&str]) -> Output {

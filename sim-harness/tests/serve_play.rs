@@ -7,11 +7,12 @@
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use controller::Genome;
+use integration_tests::wait_with_timeout;
 
 /// Robot seconds of gait.
 const SECONDS: f64 = 10.0;
@@ -61,28 +62,6 @@ fn genome_file() -> (PathBuf, Genome) {
     let path = tmp("marching.json");
     std::fs::write(&path, g.to_json()).expect("write genome");
     (path, g)
-}
-
-/// Waits for `child` at most `limit`, killing it then.
-fn wait_with_timeout(mut child: Child, limit: Duration) -> Result<Output, String> {
-    let start = Instant::now();
-    loop {
-        match child.try_wait() {
-            Ok(Some(_)) => break,
-            Ok(None) if start.elapsed() > limit => {
-                let _ = child.kill();
-                let out = child.wait_with_output();
-                return Err(format!(
-                    "did not finish within {limit:?}; stderr: {}",
-                    out.map(|o| String::from_utf8_lossy(&o.stderr).into_owned())
-                        .unwrap_or_default()
-                ));
-            }
-            Ok(None) => std::thread::sleep(Duration::from_millis(20)),
-            Err(e) => return Err(format!("wait: {e}")),
-        }
-    }
-    child.wait_with_output().map_err(|e| e.to_string())
 }
 
 struct Settings {

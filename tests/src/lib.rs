@@ -2,7 +2,7 @@
 #![warn(missing_docs)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 /// The workspace root.
@@ -17,27 +17,36 @@ pub fn workspace_root() -> PathBuf {
 /// message naming the command when it could not start or ran out of time.
 pub fn run_with_timeout(cmd: &mut Command, limit: Duration) -> Result<Output, String> {
     let what = format!("{cmd:?}");
-    let mut child = cmd
+    let child = cmd
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .map_err(|e| format!("could not start {what}: {e}"))?;
+    wait_with_timeout(child, limit).map_err(|e| format!("{what}: {e}"))
+}
+
+/// Waits for a running `child` at most `limit`, killing it then. Returns its output (what
+/// it had piped), or an error message with its stderr when it ran out of time.
+pub fn wait_with_timeout(mut child: Child, limit: Duration) -> Result<Output, String> {
     let start = Instant::now();
     loop {
         match child.try_wait() {
             Ok(Some(_)) => break,
             Ok(None) if start.elapsed() > limit => {
                 let _ = child.kill();
-                let _ = child.wait();
-                return Err(format!("{what} did not finish within {limit:?}"));
+                let stderr = child
+                    .wait_with_output()
+                    .map(|o| String::from_utf8_lossy(&o.stderr).into_owned())
+                    .unwrap_or_default();
+                return Err(format!("did not finish within {limit:?}; stderr: {stderr}"));
             }
-            Ok(None) => std::thread::sleep(Duration::from_millis(20)),
-            Err(e) => return Err(format!("waiting for {what}: {e}")),
+            Ok(None) => std::thread::sleep(Duration::from_millis(5)),
+            Err(e) => return Err(format!("waiting: {e}")),
         }
     }
     child
         .wait_with_output()
-        .map_err(|e| format!("collecting output of {what}: {e}"))
+        .map_err(|e| format!("collecting output: {e}"))
 }
 
 /// The version of `package` recorded in the Cargo.lock at `lock`, if any.
