@@ -146,6 +146,16 @@ pub struct FitnessConfig {
     pub noise: Noise,
     /// Gear backlash of every servo, degrees (the full dead band).
     pub backlash_deg: f64,
+    /// Common random numbers: every genome of a generation meets the same noise seeds, so
+    /// genomes are ranked against the same pushes and servo spreads. With `false`, each
+    /// genome has seeds of its own.
+    pub common_seeds: bool,
+    /// Straight walking: a positive fitness is scaled by `1 − w · min(1, |heading| / 45°)`,
+    /// with the torso heading at the end of the episode and 45° the path limit (0: the
+    /// paper's fitness alone; 1: a gait that ends turned by the limit scores nothing). An
+    /// open-loop gait that turns slowly leaves a 120 s path although it keeps its line
+    /// for the length of an evolution episode.
+    pub heading_weight: f64,
 }
 
 /// `[select]`
@@ -232,6 +242,8 @@ impl Default for FitnessConfig {
             episode_ramp_generations: 100,
             noise: Noise::Paper,
             backlash_deg: 1.0,
+            common_seeds: false,
+            heading_weight: 0.0,
         }
     }
 }
@@ -372,6 +384,12 @@ impl Config {
             3600.0,
         )?;
         check_f64("fitness.backlash_deg", self.fitness.backlash_deg, 0.0, 20.0)?;
+        check_f64(
+            "fitness.heading_weight",
+            self.fitness.heading_weight,
+            0.0,
+            1.0,
+        )?;
         check_int("select.finalists", self.select.finalists, 0, 1000)?;
         check_int("select.seeds", self.select.seeds, 1, 1000)?;
         check_f64("select.seconds", self.select.seconds, 0.1, 36_000.0)?;
@@ -455,6 +473,8 @@ episode_end_s = 30.0         # episode length after the ramp
 episode_ramp_generations = 100
 noise = "paper"              # "none", "paper" or "strong"
 backlash_deg = 1.0           # gear backlash of every servo, degrees
+common_seeds = false         # true: all genomes of a generation meet the same noise seeds
+heading_weight = 0.0          # straight walking: fitness x (1 - w * |final heading| / 45 deg)
 
 [select]
 finalists = 8                # at the end, the run's 8 best distinct genomes, the best of each of

@@ -83,6 +83,8 @@ pub enum Problem {
         noise: Noise,
         /// Backlash of every servo, degrees.
         backlash_deg: f64,
+        /// Weight of the final heading in the fitness, 0 to 1.
+        heading_weight: f64,
     },
     /// −Σx².
     Sphere,
@@ -97,6 +99,7 @@ impl Problem {
             ProblemKind::Walk => Problem::Walk {
                 noise: c.fitness.noise,
                 backlash_deg: c.fitness.backlash_deg,
+                heading_weight: c.fitness.heading_weight,
             },
             ProblemKind::Sphere => Problem::Sphere,
             ProblemKind::Rosenbrock => Problem::Rosenbrock,
@@ -110,7 +113,10 @@ impl Problem {
             Problem::Walk {
                 noise,
                 backlash_deg,
-            } => return crate::walk::episode(job, *noise, *backlash_deg),
+                heading_weight,
+            } => {
+                return crate::walk::episode(job, *noise, *backlash_deg, *heading_weight);
+            }
             Problem::Sphere => -x.iter().map(|v| v * v).sum::<f64>(),
             Problem::Rosenbrock => -rosenbrock(&x),
         };

@@ -173,6 +173,10 @@ pub struct Run {
 /// a PNG costs more than a generation of a test function.
 const PLOT_INTERVAL_S: f64 = 2.0;
 
+/// The genome index whose seeds every genome of a generation meets with
+/// `fitness.common_seeds` (far above any population).
+const COMMON_SEEDS: u64 = u64::MAX - 3;
+
 impl Run {
     /// Starts a new run in `dir` (created if missing; refused if it already holds a
     /// checkpoint). Writes the resolved configuration.
@@ -345,13 +349,16 @@ impl Run {
         let k = self.config.fitness.seeds_per_genome;
         let episode_s = self.config.episode_seconds(gen_no);
         let genomes = self.state.search.ask(seed, gen_no);
+        let common = self.config.fitness.common_seeds;
         let jobs: Vec<Job> = genomes
             .iter()
             .enumerate()
             .flat_map(|(i, genes)| {
+                // Common seeds come from an index no genome has.
+                let index = if common { COMMON_SEEDS } else { i as u64 };
                 (0..k).map(move |e| Job {
                     genes: *genes,
-                    seed: derive_seed(seed, gen_no, i as u64, e as u64),
+                    seed: derive_seed(seed, gen_no, index, e as u64),
                     episode_s,
                 })
             })

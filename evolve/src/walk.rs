@@ -1,7 +1,7 @@
 //! The walking problem: one sim-harness episode per job.
 
 use controller::{BIOLOID_19, Genome};
-use sim_harness::{EpisodeConfig, NoiseLevel, run_episode};
+use sim_harness::{AbortThresholds, EpisodeConfig, NoiseLevel, run_episode};
 
 use crate::evaluator::{EvalError, Job, Outcome};
 
@@ -14,9 +14,16 @@ pub fn episode_config(noise: NoiseLevel, backlash_deg: f64, duration_s: f64) -> 
     cfg
 }
 
-/// Runs one walking episode. A genome the simulation refuses scores −∞ rather than
-/// failing the run; an invalid configuration is an error.
-pub fn episode(job: &Job, noise: NoiseLevel, backlash_deg: f64) -> Result<Outcome, EvalError> {
+/// Runs one walking episode. The fitness is the paper's; with a `heading_weight` w, a
+/// positive one is scaled by `1 − w · min(1, |heading| / 45°)` for the torso heading at
+/// the end (45°: the path limit of sim-harness's abort thresholds). A genome the simulation
+/// refuses scores −∞ rather than failing the run; an invalid configuration is an error.
+pub fn episode(
+    job: &Job,
+    noise: NoiseLevel,
+    backlash_deg: f64,
+    heading_weight: f64,
+) -> Result<Outcome, EvalError> {
     let genome = match Genome::for_layout(job.genes, &BIOLOID_19) {
         Ok(g) => g,
         Err(_) => {
@@ -31,9 +38,58 @@ pub fn episode(job: &Job, noise: NoiseLevel, backlash_deg: f64) -> Result<Outcom
     let cfg = episode_config(noise, backlash_deg, job.episode_s);
     let m = run_episode(&genome, &cfg, job.seed).map_err(|e| EvalError::Backend(e.to_string()))?;
     Ok(Outcome {
-        fitness: m.fitness,
+        fitness: straightness(m.fitness, m.heading_rad, heading_weight),
         distance_m: m.distance_m,
         speed_mps: m.speed_mps,
         survived_s: m.survived_s,
     })
+}
+
+/// The fitness `f` of an episode that ended with `heading_rad`, with the heading weighted
+/// by `weight` (see [`episode`]). A negative fitness (walking backwards) is left as it is,
+/// so that turning never improves it.
+pub fn straightness(f: f64, heading_rad: f64, weight: f64) -> f64 {
+    if f <= 0.0 || weight == 0.0 {
+        return f;
+    }
+    let limit = f64::from(AbortThresholds::default().max_heading_rad);
+    f * (1.0 - weight * (heading_rad.abs() / limit).min(1.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn straightness_scales_a_positive_fitness_by_the_heading_left_to_the_limit() {
+        let limit = 45f64.to_radians();
+        assert_eq!(straightness(2.0, 0.3, 0.0), 2.0);
+        assert_eq!(straightness(2.0, 0.0, 1.0), 2.0);
+        assert!((straightness(2.0, -limit / 4.0, 1.0) - 1.5).abs() < 1e-6);
+        assert!((straightness(2.0, limit / 2.0, 0.5) - 1.5).abs() < 1e-6);
+        assert!(straightness(2.0, 2.0 * limit, 1.0).abs() < 1e-6);
+        assert_eq!(straightness(-0.5, 0.3, 1.0), -0.5);
+    }
+
+    #[test]
+    fn the_heading_weight_reaches_the_episode_fitness() {
+        let genome = Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+        let job = Job {
+            genes: *genome.genes(),
+            seed: 7,
+            episode_s: 4.0,
+        };
+        let m = run_episode(&genome, &episode_config(NoiseLevel::Paper, 1.0, 4.0), 7).unwrap();
+        assert!(m.heading_rad.abs() > 1e-4, "{}", m.heading_rad);
+        assert!(m.fitness > 0.0, "{}", m.fitness);
+        let plain = episode(&job, NoiseLevel::Paper, 1.0, 0.0).unwrap();
+        let straight = episode(&job, NoiseLevel::Paper, 1.0, 0.8).unwrap();
+        assert_eq!(plain.fitness, m.fitness);
+        assert_eq!(
+            straight.fitness,
+            straightness(m.fitness, m.heading_rad, 0.8)
+        );
+        assert!(straight.fitness < plain.fitness);
+        assert_eq!(plain.distance_m, straight.distance_m);
+    }
 }

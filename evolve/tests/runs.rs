@@ -5,7 +5,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use evolve::config::{Config, StrategyKind};
-use evolve::evaluator::{LocalEvaluator, Problem};
+use evolve::evaluator::{EvalError, Evaluator, Job, LocalEvaluator, Outcome, Problem};
 use evolve::run::{Checkpoint, Run};
 
 /// A walking run small enough for a test: short episodes, few genomes.
@@ -219,6 +219,64 @@ fn the_final_choice_is_made_on_fresh_seeds_and_becomes_best_json() {
     assert_eq!(log.lines().count(), 1 + 4, "{log}");
 }
 
+/// Runs no episode: scores −Σx² and keeps every job it was given.
+#[derive(Default)]
+struct Recorder(std::sync::Mutex<Vec<Job>>);
+
+impl Evaluator for Recorder {
+    fn evaluate(&self, jobs: &[Job]) -> Result<Vec<Outcome>, EvalError> {
+        self.0.lock().unwrap().extend_from_slice(jobs);
+        Ok(jobs
+            .iter()
+            .map(|j| Outcome {
+                fitness: -j.genes.iter().map(|g| f64::from(*g).powi(2)).sum::<f64>(),
+                distance_m: 0.0,
+                speed_mps: 0.0,
+                survived_s: j.episode_s,
+            })
+            .collect())
+    }
+}
+
+/// The noise seeds of each genome in each generation of a 3-generation run.
+fn seeds_per_genome(common: bool) -> Vec<Vec<Vec<u64>>> {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut config = tiny_walk(StrategyKind::Cmaes);
+    config.fitness.common_seeds = common;
+    let (pop, k) = (config.search.population, config.fitness.seeds_per_genome);
+    let ev = Recorder::default();
+    let mut run = Run::create(&tmp.path().join("r"), config).unwrap();
+    for _ in 0..3 {
+        run.step(&ev).unwrap();
+    }
+    let jobs = ev.0.into_inner().unwrap();
+    assert_eq!(jobs.len(), 3 * pop * k);
+    jobs.chunks(pop * k)
+        .map(|g| {
+            g.chunks(k)
+                .map(|e| e.iter().map(|j| j.seed).collect())
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn common_seeds_give_every_genome_of_a_generation_the_same_noise() {
+    let common = seeds_per_genome(true);
+    for generation in &common {
+        assert!(generation.iter().all(|s| *s == generation[0]), "{common:?}");
+        // A genome's K episodes still differ from each other.
+        assert_ne!(generation[0][0], generation[0][1]);
+    }
+    assert_ne!(common[0][0], common[1][0], "new seeds every generation");
+    let own = seeds_per_genome(false);
+    for generation in &own {
+        assert_ne!(generation[0], generation[1], "{own:?}");
+    }
+    // Common seeds are none of the genomes' own.
+    assert!(own.iter().flatten().all(|s| *s != common[0][0]));
+}
+
 #[test]
 fn bad_configs_are_refused_with_the_key_named() {
     let tmp = tempfile::tempdir().unwrap();
@@ -226,6 +284,10 @@ fn bad_configs_are_refused_with_the_key_named() {
         ("[search]\npopulation = 1\n", "search.population"),
         ("[fitness]\nseeds = 3\n", "seeds"),
         ("[cmaes]\nsigma0 = nan\n", "cmaes.sigma0"),
+        (
+            "[fitness]\nheading_weight = -1.0\n",
+            "fitness.heading_weight",
+        ),
     ] {
         let p = tmp.path().join("bad.toml");
         std::fs::write(&p, text).unwrap();

@@ -212,6 +212,10 @@ pub struct Metrics {
     pub mean_torque_nm: f64,
     /// Sideways displacement of the feet centre at the end, m.
     pub lateral_m: f64,
+    /// Torso heading at the end against the walking direction, rad (positive: turned
+    /// left, towards +y). A slow systematic turn shows here long before it leaves the path.
+    #[serde(default)]
+    pub heading_rad: f64,
     /// Gear impacts (a backlash dead band crossed and closed) over the episode, all joints.
     pub gear_impacts: u64,
 }
@@ -229,6 +233,7 @@ impl Metrics {
             self.energy_j.to_bits(),
             self.mean_torque_nm.to_bits(),
             self.lateral_m.to_bits(),
+            self.heading_rad.to_bits(),
             self.gear_impacts,
         ]
     }
@@ -740,7 +745,7 @@ impl Odometry {
             return Some(AbortReason::TorsoLow);
         }
         // Torso z axis in the world: third column of the rotation matrix.
-        let [x, y, z, w] = q;
+        let [x, y, _, _] = q;
         let zz = 1.0 - 2.0 * (x * x + y * y);
         if zz < a.max_tilt_rad.cos() {
             return Some(AbortReason::TorsoTilt);
@@ -751,11 +756,7 @@ impl Odometry {
         if lateral.abs() > a.max_lateral_m {
             return Some(AbortReason::LateralDeviation);
         }
-        // Torso x axis in the world: first column.
-        let xx = 1.0 - 2.0 * (y * y + z * z);
-        let xy = 2.0 * (x * y + w * z);
-        let heading = xy.atan2(xx);
-        if heading.abs() > a.max_heading_rad {
+        if heading_of(q).abs() > a.max_heading_rad {
             return Some(AbortReason::HeadingDeviation);
         }
         None
@@ -770,6 +771,11 @@ impl Odometry {
         aborted: Option<AbortReason>,
         wall_s: f64,
     ) -> Metrics {
+        let heading = if started {
+            f64::from(heading_of(world.link_pose(self.torso).1))
+        } else {
+            0.0
+        };
         let (d, lat) = if started {
             let feet = self.foot_positions(world);
             let d = [
@@ -798,9 +804,19 @@ impl Odometry {
             energy_j: world.energy_j() - self.start_energy,
             mean_torque_nm: world.mean_abs_torque_nm(),
             lateral_m: lat,
+            heading_rad: heading,
             gear_impacts: world.engagements(),
         }
     }
+}
+
+/// The heading of a body with orientation `q` (x, y, z, w): the angle of its x axis (the
+/// first column of the rotation matrix) in the floor plane, from +x, rad.
+fn heading_of(q: [f32; 4]) -> f32 {
+    let [x, y, z, w] = q;
+    let xx = 1.0 - 2.0 * (y * y + z * z);
+    let xy = 2.0 * (x * y + w * z);
+    xy.atan2(xx)
 }
 
 fn next_push(rng: &mut ChaCha8Rng, mean_s: f32, dt: f64, min_steps: u64) -> u64 {
@@ -811,4 +827,26 @@ fn next_push(rng: &mut ChaCha8Rng, mean_s: f32, dt: f64, min_steps: u64) -> u64 
     let u = f64::from(uniform(rng)).max(1e-9);
     let t = -f64::from(mean_s) * u.ln();
     ((t / dt).round() as u64).max(min_steps).max(1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::heading_of;
+
+    /// The quaternion (x, y, z, w) of a rotation by `deg` about the unit `axis`.
+    fn about(axis: [f32; 3], deg: f32) -> [f32; 4] {
+        let (s, c) = (deg.to_radians() / 2.0).sin_cos();
+        [axis[0] * s, axis[1] * s, axis[2] * s, c]
+    }
+
+    #[test]
+    fn heading_is_the_yaw_of_the_torso_x_axis() {
+        for deg in [-120.0f32, -30.0, 0.0, 10.0, 30.0, 170.0] {
+            let h = heading_of(about([0.0, 0.0, 1.0], deg)).to_degrees();
+            assert!((h - deg).abs() < 1e-3, "{deg}: {h}");
+        }
+        // Leaning forward or sideways does not turn the robot.
+        assert!(heading_of(about([0.0, 1.0, 0.0], 40.0)).abs() < 1e-6);
+        assert!(heading_of(about([1.0, 0.0, 0.0], 40.0)).abs() < 1e-6);
+    }
 }

@@ -331,6 +331,7 @@ fn print_metrics(m: &Metrics) {
         Some(r) => println!("aborted      {r}"),
     }
     println!("sideways     {:+.4} m", m.lateral_m);
+    println!("heading      {:+.2} deg", m.heading_rad.to_degrees());
     println!("energy       {:.1} J", m.energy_j);
     println!("mean torque  {:.3} N·m", m.mean_torque_nm);
     println!("sim steps    {}", m.sim_steps);
