@@ -152,9 +152,10 @@ pub struct FitnessConfig {
     pub common_seeds: bool,
     /// Straight walking: a positive fitness is scaled by `1 − w · min(1, |heading| / 45°)`,
     /// with the torso heading at the end of the episode and 45° the path limit (0: the
-    /// paper's fitness alone; 1: a gait that ends turned by the limit scores nothing). An
-    /// open-loop gait that turns slowly leaves a 120 s path although it keeps its line
-    /// for the length of an evolution episode.
+    /// paper's fitness alone; 1: a gait that ends turned by the limit scores nothing). The
+    /// weight grows in with the episode length ([`Config::heading_weight`]) and applies in
+    /// full to the final choice. An open-loop gait that turns slowly leaves a 120 s path
+    /// although it keeps its line for the length of an evolution episode.
     pub heading_weight: f64,
 }
 
@@ -429,6 +430,17 @@ impl Config {
         f.episode_start_s + (f.episode_end_s - f.episode_start_s) * t
     }
 
+    /// The weight of the final heading in generation `generation`: `heading_weight`, grown
+    /// in with the episode length over `episode_ramp_generations`. From the start, it made
+    /// a fresh search settle for a straight dive forward, since the first gaits turn.
+    pub fn heading_weight(&self, generation: u64) -> f64 {
+        let f = &self.fitness;
+        if f.episode_ramp_generations == 0 || generation >= f.episode_ramp_generations {
+            return f.heading_weight;
+        }
+        f.heading_weight * generation as f64 / f.episode_ramp_generations as f64
+    }
+
     /// The default configuration as TOML, with every key documented.
     pub fn documented_default() -> String {
         DEFAULT_CONFIG_DOC.to_owned()
@@ -474,7 +486,8 @@ episode_ramp_generations = 100
 noise = "paper"              # "none", "paper" or "strong"
 backlash_deg = 1.0           # gear backlash of every servo, degrees
 common_seeds = false         # true: all genomes of a generation meet the same noise seeds
-heading_weight = 0.0          # straight walking: fitness x (1 - w * |final heading| / 45 deg)
+heading_weight = 0.0          # straight walking: fitness x (1 - w * |final heading| / 45 deg),
+                             # grown in with the episode length
 
 [select]
 finalists = 8                # at the end, the run's 8 best distinct genomes, the best of each of
@@ -553,5 +566,19 @@ mod tests {
         assert_eq!(c.episode_seconds(50), 17.5);
         assert_eq!(c.episode_seconds(100), 30.0);
         assert_eq!(c.episode_seconds(1000), 30.0);
+    }
+
+    #[test]
+    fn the_heading_weight_grows_in_with_the_episodes() {
+        let mut c = Config::default();
+        c.fitness.heading_weight = 0.8;
+        assert_eq!(c.heading_weight(0), 0.0);
+        assert!((c.heading_weight(50) - 0.4).abs() < 1e-12);
+        assert_eq!(c.heading_weight(100), 0.8);
+        assert_eq!(c.heading_weight(1000), 0.8);
+        c.fitness.episode_ramp_generations = 0;
+        assert_eq!(c.heading_weight(0), 0.8);
+        let e = Config::from_toml("[fitness]\nheading_weight = 1.5\n").unwrap_err();
+        assert!(e.to_string().contains("fitness.heading_weight"), "{e}");
     }
 }

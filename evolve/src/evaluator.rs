@@ -34,6 +34,9 @@ pub struct Outcome {
     pub speed_mps: f64,
     /// Simulated seconds before the episode ended.
     pub survived_s: f64,
+    /// Torso heading at the end against the walking direction, rad (0 for test functions).
+    #[serde(default)]
+    pub heading_rad: f64,
 }
 
 /// Why an evaluation failed as a whole (a bad genome is not an error: it scores badly).
@@ -83,8 +86,6 @@ pub enum Problem {
         noise: Noise,
         /// Backlash of every servo, degrees.
         backlash_deg: f64,
-        /// Weight of the final heading in the fitness, 0 to 1.
-        heading_weight: f64,
     },
     /// −Σx².
     Sphere,
@@ -99,7 +100,6 @@ impl Problem {
             ProblemKind::Walk => Problem::Walk {
                 noise: c.fitness.noise,
                 backlash_deg: c.fitness.backlash_deg,
-                heading_weight: c.fitness.heading_weight,
             },
             ProblemKind::Sphere => Problem::Sphere,
             ProblemKind::Rosenbrock => Problem::Rosenbrock,
@@ -113,10 +113,7 @@ impl Problem {
             Problem::Walk {
                 noise,
                 backlash_deg,
-                heading_weight,
-            } => {
-                return crate::walk::episode(job, *noise, *backlash_deg, *heading_weight);
-            }
+            } => return crate::walk::episode(job, *noise, *backlash_deg),
             Problem::Sphere => -x.iter().map(|v| v * v).sum::<f64>(),
             Problem::Rosenbrock => -rosenbrock(&x),
         };
@@ -125,6 +122,7 @@ impl Problem {
             distance_m: 0.0,
             speed_mps: 0.0,
             survived_s: job.episode_s,
+            heading_rad: 0.0,
         })
     }
 }

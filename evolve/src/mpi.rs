@@ -45,8 +45,8 @@ pub const EXIT_WORKER_LOST: i32 = 4;
 
 /// Bytes of one [`Job`] on the wire: 34 genes (f32), seed (u64), episode length (f64).
 pub const JOB_BYTES: usize = GENOME_LEN * 4 + 8 + 8;
-/// Bytes of one [`Outcome`] on the wire: four f64.
-pub const OUTCOME_BYTES: usize = 4 * 8;
+/// Bytes of one [`Outcome`] on the wire: five f64.
+pub const OUTCOME_BYTES: usize = 5 * 8;
 /// Bytes of the header of a result message: the worker's thread count (u32).
 const RESULT_HEADER_BYTES: usize = 4;
 
@@ -195,11 +195,18 @@ pub fn decode_jobs(bytes: &[u8]) -> Result<Vec<Job>, WireError> {
         .collect())
 }
 
-/// The outcomes as bytes: fitness, distance, speed, survived time; f64 little-endian.
+/// The outcomes as bytes: fitness, distance, speed, survived time, heading; f64
+/// little-endian.
 pub fn encode_outcomes(outcomes: &[Outcome]) -> Vec<u8> {
     let mut out = Vec::with_capacity(outcomes.len() * OUTCOME_BYTES);
     for o in outcomes {
-        for v in [o.fitness, o.distance_m, o.speed_mps, o.survived_s] {
+        for v in [
+            o.fitness,
+            o.distance_m,
+            o.speed_mps,
+            o.survived_s,
+            o.heading_rad,
+        ] {
             out.extend_from_slice(&v.to_bits().to_le_bytes());
         }
     }
@@ -224,6 +231,7 @@ pub fn decode_outcomes(bytes: &[u8]) -> Result<Vec<Outcome>, WireError> {
                 distance_m: f(1),
                 speed_mps: f(2),
                 survived_s: f(3),
+                heading_rad: f(4),
             }
         })
         .collect())
@@ -832,6 +840,7 @@ mod tests {
             distance_m: -0.0,
             speed_mps: f64::from_bits(0x7ff8_0000_0000_0001),
             survived_s: 1e-300,
+            heading_rad: -0.0,
         };
         let back = decode_outcomes(&encode_outcomes(&[o])).unwrap()[0];
         for (a, b) in [
@@ -839,6 +848,7 @@ mod tests {
             (back.distance_m, o.distance_m),
             (back.speed_mps, o.speed_mps),
             (back.survived_s, o.survived_s),
+            (back.heading_rad, o.heading_rad),
         ] {
             assert_eq!(a.to_bits(), b.to_bits());
         }
@@ -897,17 +907,25 @@ mod tests {
         }
 
         #[test]
-        fn outcomes_round_trip_bit_exact(v in proptest::array::uniform4(any::<u64>())) {
+        fn outcomes_round_trip_bit_exact(v in proptest::array::uniform5(any::<u64>())) {
             let o = Outcome {
                 fitness: f64::from_bits(v[0]),
                 distance_m: f64::from_bits(v[1]),
                 speed_mps: f64::from_bits(v[2]),
                 survived_s: f64::from_bits(v[3]),
+                heading_rad: f64::from_bits(v[4]),
             };
             let b = decode_outcomes(&encode_outcomes(&[o, o])).unwrap();
             prop_assert_eq!(b.len(), 2);
             prop_assert_eq!(
-                [b[1].fitness, b[1].distance_m, b[1].speed_mps, b[1].survived_s].map(f64::to_bits),
+                [
+                    b[1].fitness,
+                    b[1].distance_m,
+                    b[1].speed_mps,
+                    b[1].survived_s,
+                    b[1].heading_rad,
+                ]
+                .map(f64::to_bits),
                 v
             );
         }

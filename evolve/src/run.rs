@@ -27,6 +27,7 @@ use crate::config::{Aggregate, Config, ConfigError};
 use crate::evaluator::{EvalError, Evaluator, Job, derive_seed};
 use crate::search::Search;
 use crate::select::{Candidate, Selection, candidates, keep_in_hall, keep_recent, select};
+use crate::walk::straightness;
 
 /// The checkpoint format version.
 pub const CHECKPOINT_VERSION: u32 = 1;
@@ -323,8 +324,14 @@ impl Run {
                 .into_iter()
                 .collect();
             let list = candidates(&self.state.hall, &self.state.recent, extra);
-            let chosen =
-                select(list, &cfg, self.config.run.seed, evaluator).map_err(RunError::Eval)?;
+            let chosen = select(
+                list,
+                &cfg,
+                self.config.fitness.heading_weight,
+                self.config.run.seed,
+                evaluator,
+            )
+            .map_err(RunError::Eval)?;
             let Some(chosen) = chosen else {
                 return Ok(None);
             };
@@ -373,8 +380,11 @@ impl Run {
         }
         let mut fitness = Vec::with_capacity(genomes.len());
         let mut speed = Vec::with_capacity(genomes.len());
+        let heading_weight = self.config.heading_weight(gen_no);
         for chunk in outcomes.chunks(k) {
-            let f = chunk.iter().map(|o| o.fitness);
+            let f = chunk
+                .iter()
+                .map(|o| straightness(o.fitness, o.heading_rad, heading_weight));
             fitness.push(match self.config.fitness.aggregate {
                 Aggregate::Mean => f.sum::<f64>() / k as f64,
                 Aggregate::Min => f.fold(f64::INFINITY, f64::min),

@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::SelectConfig;
 use crate::evaluator::{EvalError, Evaluator, Job, Outcome, derive_seed};
 use crate::run::Best;
+use crate::walk::straightness;
 use controller::GENOME_LEN;
 
 /// The stream tag of the selection seeds (validation uses `u64::MAX`).
@@ -35,7 +36,8 @@ pub struct Finalist {
     pub generation: u64,
     /// One outcome per selection seed.
     pub outcomes: Vec<Outcome>,
-    /// Mean fitness over the selection seeds: what the choice is made on.
+    /// Mean fitness over the selection seeds, the heading weighted as in the run: what
+    /// the choice is made on.
     pub mean_fitness: f64,
     /// Mean speed over the selection seeds, m/s.
     pub mean_speed_mps: f64,
@@ -140,11 +142,12 @@ pub fn candidates(hall: &[Best], recent: &[Best], extra: Vec<Candidate>) -> Vec<
 }
 
 /// Runs every candidate on the same `cfg.seeds` fresh seeds for `cfg.seconds` and chooses
-/// the one with the highest mean fitness (ties: the one listed first). `None` when there
-/// are no candidates.
+/// the one with the highest mean fitness, the heading weighted by `heading_weight`
+/// ([`straightness`]; ties: the one listed first). `None` when there are no candidates.
 pub fn select(
     candidates: Vec<Candidate>,
     cfg: &SelectConfig,
+    heading_weight: f64,
     run_seed: u64,
     evaluator: &dyn Evaluator,
 ) -> Result<Option<Selection>, EvalError> {
@@ -178,7 +181,11 @@ pub fn select(
             let n = o.len().max(1) as f64;
             let mean = |f: fn(&Outcome) -> f64| o.iter().map(f).sum::<f64>() / n;
             Finalist {
-                mean_fitness: mean(|x| x.fitness),
+                mean_fitness: o
+                    .iter()
+                    .map(|x| straightness(x.fitness, x.heading_rad, heading_weight))
+                    .sum::<f64>()
+                    / n,
                 mean_speed_mps: mean(|x| x.speed_mps),
                 min_survived_s: o.iter().map(|x| x.survived_s).fold(f64::INFINITY, f64::min),
                 source: c.source,
@@ -263,7 +270,8 @@ mod tests {
     }
 
     /// Scores a genome by its first gene, with a seed-dependent disturbance, so the test
-    /// can check that the choice is made on the selection seeds.
+    /// can check that the choice is made on the selection seeds; its heading is the
+    /// second gene.
     struct FirstGene;
     impl Evaluator for FirstGene {
         fn evaluate(&self, jobs: &[Job]) -> Result<Vec<Outcome>, EvalError> {
@@ -274,6 +282,7 @@ mod tests {
                     distance_m: 0.0,
                     speed_mps: 0.0,
                     survived_s: j.episode_s,
+                    heading_rad: f64::from(j.genes[1]),
                 })
                 .collect())
         }
@@ -288,9 +297,15 @@ mod tests {
             seeds: 3,
             seconds: 7.0,
         };
-        let s = select(candidates(&hall, &[], Vec::new()), &cfg, 42, &FirstGene)
-            .unwrap()
-            .unwrap();
+        let s = select(
+            candidates(&hall, &[], Vec::new()),
+            &cfg,
+            0.0,
+            42,
+            &FirstGene,
+        )
+        .unwrap()
+        .unwrap();
         assert_eq!(s.winner().source, "best 2");
         assert_eq!(s.seeds, selection_seeds(42, 3));
         assert_eq!(s.finalists[0].outcomes.len(), 3);
@@ -298,6 +313,31 @@ mod tests {
         // The selection seeds are not the validation's.
         let v = crate::validate::validation_seeds(42, 3);
         assert!(s.seeds.iter().all(|x| !v.contains(x)));
-        assert!(select(Vec::new(), &cfg, 42, &FirstGene).unwrap().is_none());
+        assert!(
+            select(Vec::new(), &cfg, 0.0, 42, &FirstGene)
+                .unwrap()
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn with_a_heading_weight_the_straighter_walker_wins() {
+        // "best 2" goes further but ends turned by 30 of the 45 degrees of the path limit.
+        let mut turning = best(2.0, 9.0, 3);
+        turning.genes[1] = 30f32.to_radians();
+        let mut straight = best(1.5, 5.0, 4);
+        straight.genes[1] = 0.0;
+        let hall = vec![straight, turning];
+        let cfg = SelectConfig {
+            finalists: 2,
+            seeds: 2,
+            seconds: 7.0,
+        };
+        let choose = |w: f64| {
+            let s = select(candidates(&hall, &[], Vec::new()), &cfg, w, 42, &FirstGene);
+            s.unwrap().unwrap().winner().source.clone()
+        };
+        assert_eq!(choose(0.0), "best 2");
+        assert_eq!(choose(1.0), "best 1");
     }
 }

@@ -14,16 +14,10 @@ pub fn episode_config(noise: NoiseLevel, backlash_deg: f64, duration_s: f64) -> 
     cfg
 }
 
-/// Runs one walking episode. The fitness is the paper's; with a `heading_weight` w, a
-/// positive one is scaled by `1 − w · min(1, |heading| / 45°)` for the torso heading at
-/// the end (45°: the path limit of sim-harness's abort thresholds). A genome the simulation
-/// refuses scores −∞ rather than failing the run; an invalid configuration is an error.
-pub fn episode(
-    job: &Job,
-    noise: NoiseLevel,
-    backlash_deg: f64,
-    heading_weight: f64,
-) -> Result<Outcome, EvalError> {
+/// Runs one walking episode: the paper's fitness, and the final heading for
+/// [`straightness`]. A genome the simulation refuses scores −∞ rather than failing the
+/// run; an invalid configuration is an error.
+pub fn episode(job: &Job, noise: NoiseLevel, backlash_deg: f64) -> Result<Outcome, EvalError> {
     let genome = match Genome::for_layout(job.genes, &BIOLOID_19) {
         Ok(g) => g,
         Err(_) => {
@@ -32,22 +26,26 @@ pub fn episode(
                 distance_m: 0.0,
                 speed_mps: 0.0,
                 survived_s: 0.0,
+                heading_rad: 0.0,
             });
         }
     };
     let cfg = episode_config(noise, backlash_deg, job.episode_s);
     let m = run_episode(&genome, &cfg, job.seed).map_err(|e| EvalError::Backend(e.to_string()))?;
     Ok(Outcome {
-        fitness: straightness(m.fitness, m.heading_rad, heading_weight),
+        fitness: m.fitness,
         distance_m: m.distance_m,
         speed_mps: m.speed_mps,
         survived_s: m.survived_s,
+        heading_rad: m.heading_rad,
     })
 }
 
-/// The fitness `f` of an episode that ended with `heading_rad`, with the heading weighted
-/// by `weight` (see [`episode`]). A negative fitness (walking backwards) is left as it is,
-/// so that turning never improves it.
+/// The fitness `f` of an episode that ended with the torso heading `heading_rad`, with
+/// the heading weighted by `weight` (0 to 1): a positive fitness is scaled by
+/// `1 − weight · min(1, |heading| / 45°)`, 45° being the path limit of sim-harness's abort
+/// thresholds. A negative fitness (walking backwards) is left as it is, so that turning
+/// never improves it.
 pub fn straightness(f: f64, heading_rad: f64, weight: f64) -> f64 {
     if f <= 0.0 || weight == 0.0 {
         return f;
@@ -72,7 +70,7 @@ mod tests {
     }
 
     #[test]
-    fn the_heading_weight_reaches_the_episode_fitness() {
+    fn an_episode_reports_the_final_heading() {
         let genome = Genome::from_json(include_str!("../examples/walker.json")).unwrap();
         let job = Job {
             genes: *genome.genes(),
@@ -81,15 +79,8 @@ mod tests {
         };
         let m = run_episode(&genome, &episode_config(NoiseLevel::Paper, 1.0, 4.0), 7).unwrap();
         assert!(m.heading_rad.abs() > 1e-4, "{}", m.heading_rad);
-        assert!(m.fitness > 0.0, "{}", m.fitness);
-        let plain = episode(&job, NoiseLevel::Paper, 1.0, 0.0).unwrap();
-        let straight = episode(&job, NoiseLevel::Paper, 1.0, 0.8).unwrap();
-        assert_eq!(plain.fitness, m.fitness);
-        assert_eq!(
-            straight.fitness,
-            straightness(m.fitness, m.heading_rad, 0.8)
-        );
-        assert!(straight.fitness < plain.fitness);
-        assert_eq!(plain.distance_m, straight.distance_m);
+        let o = episode(&job, NoiseLevel::Paper, 1.0).unwrap();
+        assert_eq!(o.fitness, m.fitness);
+        assert_eq!(o.heading_rad, m.heading_rad);
     }
 }

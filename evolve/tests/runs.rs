@@ -233,6 +233,7 @@ impl Evaluator for Recorder {
                 distance_m: 0.0,
                 speed_mps: 0.0,
                 survived_s: j.episode_s,
+                heading_rad: 0.0,
             })
             .collect())
     }
