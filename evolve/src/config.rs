@@ -486,7 +486,7 @@ episode_ramp_generations = 100
 noise = "paper"              # "none", "paper" or "strong"
 backlash_deg = 1.0           # gear backlash of every servo, degrees
 common_seeds = false         # true: all genomes of a generation meet the same noise seeds
-heading_weight = 0.0          # straight walking: fitness x (1 - w * |final heading| / 45 deg),
+heading_weight = 0.0         # straight walking: fitness x (1 - w * |final heading| / 45 deg),
                              # grown in with the episode length
 
 [select]
