@@ -419,26 +419,28 @@ impl Config {
         c
     }
 
+    /// How far `generation` is into the ramp of `episode_ramp_generations`, from 0 to below
+    /// 1; `None` once the ramp is over (or when there is none).
+    fn ramp(&self, generation: u64) -> Option<f64> {
+        let n = self.fitness.episode_ramp_generations;
+        (generation < n).then(|| generation as f64 / n as f64)
+    }
+
     /// The episode length in `generation`: linear from `episode_start_s` to
     /// `episode_end_s` over `episode_ramp_generations`.
     pub fn episode_seconds(&self, generation: u64) -> f64 {
         let f = &self.fitness;
-        if f.episode_ramp_generations == 0 || generation >= f.episode_ramp_generations {
-            return f.episode_end_s;
+        match self.ramp(generation) {
+            Some(t) => f.episode_start_s + (f.episode_end_s - f.episode_start_s) * t,
+            None => f.episode_end_s,
         }
-        let t = generation as f64 / f.episode_ramp_generations as f64;
-        f.episode_start_s + (f.episode_end_s - f.episode_start_s) * t
     }
 
     /// The weight of the final heading in generation `generation`: `heading_weight`, grown
     /// in with the episode length over `episode_ramp_generations`. From the start, it made
     /// a fresh search settle for a straight dive forward, since the first gaits turn.
     pub fn heading_weight(&self, generation: u64) -> f64 {
-        let f = &self.fitness;
-        if f.episode_ramp_generations == 0 || generation >= f.episode_ramp_generations {
-            return f.heading_weight;
-        }
-        f.heading_weight * generation as f64 / f.episode_ramp_generations as f64
+        self.fitness.heading_weight * self.ramp(generation).unwrap_or(1.0)
     }
 
     /// The default configuration as TOML, with every key documented.

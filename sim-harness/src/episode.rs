@@ -771,12 +771,7 @@ impl Odometry {
         aborted: Option<AbortReason>,
         wall_s: f64,
     ) -> Metrics {
-        let heading = if started {
-            f64::from(heading_of(world.link_pose(self.torso).1))
-        } else {
-            0.0
-        };
-        let (d, lat) = if started {
+        let (d, lat, heading) = if started {
             let feet = self.foot_positions(world);
             let d = [
                 f64::from(feet[0][0]) - f64::from(self.start_feet[0][0]),
@@ -784,9 +779,10 @@ impl Odometry {
             ];
             let lat = 0.5 * (f64::from(feet[0][1]) + f64::from(feet[1][1]))
                 - 0.5 * (f64::from(self.start_feet[0][1]) + f64::from(self.start_feet[1][1]));
-            (d, lat)
+            let heading = f64::from(heading_of(world.link_pose(self.torso).1));
+            (d, lat, heading)
         } else {
-            ([0.0f64; 2], 0.0)
+            ([0.0f64; 2], 0.0, 0.0)
         };
         let distance = 0.5 * (d[0] + d[1]);
         Metrics {
