@@ -77,6 +77,21 @@ pub struct CmaesSettings {
     /// Restart when the median fitness of the last half of this many generations is no
     /// better than that of the first half (see [`Cmaes::tell`]).
     pub stagnation_generations: u64,
+    /// Where a restart puts the mean.
+    #[serde(default)]
+    pub restart_from: RestartFrom,
+}
+
+/// Where an IPOP restart puts the mean of the new, doubled population.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum RestartFrom {
+    /// Back at `mean0`: a fresh search (Auger & Hansen's IPOP-CMA-ES).
+    #[default]
+    Start,
+    /// At the mean the search had reached, with σ0 and C0 again: the doubled population
+    /// explores around what was found rather than starting over.
+    Mean,
 }
 
 /// The full state of a CMA-ES run: enough to resume it exactly.
@@ -126,14 +141,15 @@ impl Cmaes {
             pending: Vec::new(),
             settings,
         };
+        c.mean = DVector::from_vec(c.settings.mean0.clone());
         c.restart_with(lambda);
         c
     }
 
+    /// Resets everything but the mean to the start, with population size λ.
     fn restart_with(&mut self, lambda: usize) {
         let n = self.settings.mean0.len();
         self.params = Params::new(n, lambda);
-        self.mean = DVector::from_vec(self.settings.mean0.clone());
         self.sigma = self.settings.sigma0;
         let s = DVector::from_vec(self.settings.scale0.clone());
         self.c = DMatrix::from_diagonal(&s.component_mul(&s));
@@ -256,6 +272,12 @@ impl Cmaes {
         if (converged || stagnated || ill) && self.restarts < self.settings.max_restarts {
             self.restarts += 1;
             let lambda = self.params.lambda * 2;
+            // A mean that is not finite (an ill-conditioned end) cannot be kept.
+            let keep = self.settings.restart_from == RestartFrom::Mean
+                && self.mean.iter().all(|x| x.is_finite());
+            if !keep {
+                self.mean = DVector::from_vec(self.settings.mean0.clone());
+            }
             self.restart_with(lambda);
             return true;
         }
@@ -288,4 +310,74 @@ fn median(v: &[f64]) -> f64 {
         .collect();
     s.sort_by(f64::total_cmp);
     s.get(s.len() / 2).copied().unwrap_or(f64::NEG_INFINITY)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_chacha::ChaCha8Rng;
+    use rand_core::SeedableRng;
+
+    fn settings(restart_from: RestartFrom) -> CmaesSettings {
+        CmaesSettings {
+            mean0: vec![0.0; 5],
+            scale0: vec![1.0; 5],
+            sigma0: 0.3,
+            lambda0: 6,
+            max_restarts: 1,
+            tol_x: 1e-12,
+            stagnation_generations: 10,
+            restart_from,
+        }
+    }
+
+    /// Runs on a fitness that rewards x0 until the medians stop rising (x0 is capped at
+    /// 1, so they level off), and returns the mean just before the restart and the state
+    /// after it.
+    fn run_to_restart(restart_from: RestartFrom) -> (Vec<f64>, Cmaes) {
+        let mut c = Cmaes::new(settings(restart_from));
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..10_000 {
+            let xs = c.ask(&mut rng);
+            let f: Vec<f64> = xs.iter().map(|x| x[0].min(1.0)).collect();
+            let before = c.mean().to_vec();
+            if c.tell(&f) {
+                return (before, c);
+            }
+        }
+        panic!("no restart");
+    }
+
+    #[test]
+    fn a_restart_from_the_mean_keeps_the_mean_and_resets_the_rest() {
+        let (before, c) = run_to_restart(RestartFrom::Mean);
+        assert!(before[0] > 0.5, "the search moved: {before:?}");
+        assert_eq!(c.restarts(), 1);
+        assert_eq!(c.lambda(), 12);
+        assert_eq!(c.step_size(), 0.3);
+        // The mean after the last update, not the start.
+        assert!(c.mean()[0] > 0.5, "{:?}", c.mean());
+        assert!(
+            c.mean()
+                .iter()
+                .zip(&before)
+                .all(|(a, b)| (a - b).abs() < 1.0)
+        );
+    }
+
+    #[test]
+    fn a_restart_from_the_start_goes_back_to_mean0() {
+        let (before, c) = run_to_restart(RestartFrom::Start);
+        assert!(before[0] > 0.5, "the search moved: {before:?}");
+        assert_eq!(c.lambda(), 12);
+        assert_eq!(c.mean(), &[0.0; 5]);
+    }
+
+    #[test]
+    fn settings_without_restart_from_read_as_start() {
+        let mut v = serde_json::to_value(settings(RestartFrom::Mean)).unwrap();
+        v.as_object_mut().unwrap().remove("restart_from");
+        let s: CmaesSettings = serde_json::from_value(v).unwrap();
+        assert_eq!(s.restart_from, RestartFrom::Start);
+    }
 }

@@ -4,6 +4,7 @@
 //! Unknown keys are errors that name the key (serde's `deny_unknown_fields`), and so are
 //! out-of-range values ([`Config::validate`]).
 
+pub use crate::cmaes::RestartFrom;
 use serde::{Deserialize, Serialize};
 
 /// Which search strategy to run.
@@ -124,8 +125,12 @@ pub struct CmaesConfig {
     pub max_restarts: u32,
     /// Restart when σ·max(√diag C) falls below this.
     pub tol_x: f64,
-    /// Restart after this many generations without improvement of the best fitness.
+    /// Restart when, over this many generations, the recent half's median fitness no
+    /// longer beats the older half's.
     pub stagnation_generations: u64,
+    /// Where a restart puts the mean: `"start"` (a fresh search) or `"mean"` (around the
+    /// mean the search had reached, with σ0 and the doubled population).
+    pub restart_from: RestartFrom,
 }
 
 /// `[fitness]`
@@ -157,6 +162,13 @@ pub struct FitnessConfig {
     /// full to the final choice. An open-loop gait that turns slowly leaves a 120 s path
     /// although it keeps its line for the length of an evolution episode.
     pub heading_weight: f64,
+    /// The first this many generations are noise-free: one episode per genome without
+    /// noise (a noise-free episode does not depend on its seed). Without noise the search
+    /// finds a gait quickly and cheaply; from then on the configured noise and seeds make
+    /// it robust. At the switch the best so far and the final choice's hall start again,
+    /// since noise-free fitness is not comparable with noisy fitness. 0: noisy from the
+    /// start, as the paper did.
+    pub quiet_generations: u64,
 }
 
 /// `[select]`
@@ -226,9 +238,10 @@ impl Default for CmaesConfig {
         CmaesConfig {
             sigma0: 0.1,
             oscillator_scale: 0.1,
-            max_restarts: 4,
+            max_restarts: 0,
             tol_x: 1e-9,
             stagnation_generations: 100,
+            restart_from: RestartFrom::Start,
         }
     }
 }
@@ -245,6 +258,7 @@ impl Default for FitnessConfig {
             backlash_deg: 1.0,
             common_seeds: false,
             heading_weight: 0.0,
+            quiet_generations: 0,
         }
     }
 }
@@ -391,6 +405,12 @@ impl Config {
             0.0,
             1.0,
         )?;
+        check_int(
+            "fitness.quiet_generations",
+            self.fitness.quiet_generations,
+            0,
+            1_000_000,
+        )?;
         check_int("select.finalists", self.select.finalists, 0, 1000)?;
         check_int("select.seeds", self.select.seeds, 1, 1000)?;
         check_f64("select.seconds", self.select.seconds, 0.1, 36_000.0)?;
@@ -399,9 +419,9 @@ impl Config {
         Ok(())
     }
 
-    /// A tiny walking run for smoke tests and demos: 4 genomes, 4 generations, episodes
-    /// of 0.5 to 1 s, 2 seeds per genome, a final choice on 2 seeds × 1 s, no validation.
-    /// Seconds of work, yet every part of a real run takes part.
+    /// A tiny walking run for smoke tests and demos: 4 genomes, 4 generations (the first
+    /// noise-free), episodes of 0.5 to 1 s, 2 seeds per genome, a final choice on 2 seeds
+    /// × 1 s, no validation. Seconds of work, yet every part of a real run takes part.
     pub fn smoke_test(strategy: StrategyKind) -> Config {
         let mut c = Config::default();
         c.search.strategy = strategy;
@@ -412,6 +432,7 @@ impl Config {
         c.fitness.episode_start_s = 0.5;
         c.fitness.episode_end_s = 1.0;
         c.fitness.episode_ramp_generations = 2;
+        c.fitness.quiet_generations = 1;
         c.select.finalists = 3;
         c.select.seeds = 2;
         c.select.seconds = 1.0;
@@ -454,7 +475,7 @@ const DEFAULT_CONFIG_DOC: &str = r#"# evolve configuration. Every key is optiona
 
 [run]
 seed = 1               # master seed; every random number derives from it
-generations = 320      # generations to run (about an hour on 2 cores; a first walker in minutes)
+generations = 320      # generations to run (about 40 min on 2 cores; a first walker in minutes)
 max_evaluations = 0    # stop after this many episodes (0 = no limit)
 threads = 0            # local evaluator threads (0 = one per core); results do not depend on it
 
@@ -475,9 +496,11 @@ min_sigma = 1e-6       # lower bound of the step
 [cmaes]
 sigma0 = 0.1                 # initial step size
 oscillator_scale = 0.1       # initial spread of the 4 oscillator weights relative to the rest
-max_restarts = 4             # IPOP restarts (each doubles the population)
+max_restarts = 0             # IPOP restarts (each doubles the population); none for walking:
+                             # within an hour a fresh search never overtook the walker it replaced
 tol_x = 1e-9                 # restart when the search distribution is this narrow
 stagnation_generations = 100 # restart when the median fitness stopped rising over this many generations
+restart_from = "start"       # a restart begins at the start ("start") or at the mean reached ("mean")
 
 [fitness]
 seeds_per_genome = 3         # noise seeds (episodes) per genome
@@ -490,6 +513,8 @@ backlash_deg = 1.0           # gear backlash of every servo, degrees
 common_seeds = false         # true: all genomes of a generation meet the same noise seeds
 heading_weight = 0.0         # straight walking: fitness x (1 - w * |final heading| / 45 deg),
                              # grown in with the episode length
+quiet_generations = 0        # the first generations run without noise, one episode per genome
+                             # (0: noise from the start, as the paper did)
 
 [select]
 finalists = 8                # at the end, the run's 8 best distinct genomes, the best of each of

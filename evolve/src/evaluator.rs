@@ -21,6 +21,9 @@ pub struct Job {
     pub seed: u64,
     /// Simulated seconds.
     pub episode_s: f64,
+    /// Run the episode without noise, whatever the problem's noise level (the noise-free
+    /// first generations, `fitness.quiet_generations`).
+    pub quiet: bool,
 }
 
 /// What one episode gave.

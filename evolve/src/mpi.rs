@@ -43,8 +43,9 @@ use crate::evaluator::{EvalError, Evaluator, Job, LocalEvaluator, Outcome, Probl
 /// Exit code of a run stopped because a worker rank died or hung (resumable).
 pub const EXIT_WORKER_LOST: i32 = 4;
 
-/// Bytes of one [`Job`] on the wire: 34 genes (f32), seed (u64), episode length (f64).
-pub const JOB_BYTES: usize = GENOME_LEN * 4 + 8 + 8;
+/// Bytes of one [`Job`] on the wire: 34 genes (f32), seed (u64), episode length (f64),
+/// noise-free flag (u8, 0 or 1).
+pub const JOB_BYTES: usize = GENOME_LEN * 4 + 8 + 8 + 1;
 /// Bytes of one [`Outcome`] on the wire: five f64.
 pub const OUTCOME_BYTES: usize = 5 * 8;
 /// Bytes of the header of a result message: the worker's thread count (u32).
@@ -134,29 +135,45 @@ impl fmt::Display for MpiError {
 
 impl std::error::Error for MpiError {}
 
-/// A wire message of the wrong size.
+/// A wire message that is not what [`encode_jobs`] or [`encode_outcomes`] write.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct WireError {
-    /// Its length, bytes.
-    pub len: usize,
-    /// The size of one record, bytes.
-    pub record: usize,
+pub enum WireError {
+    /// The message is not a whole number of records.
+    Length {
+        /// Its length, bytes.
+        len: usize,
+        /// The size of one record, bytes.
+        record: usize,
+    },
+    /// A job's noise-free flag is neither 0 nor 1.
+    Flag {
+        /// The job's index in the message.
+        job: usize,
+        /// The byte found.
+        value: u8,
+    },
 }
 
 impl fmt::Display for WireError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "{} bytes is not a whole number of {}-byte records",
-            self.len, self.record
-        )
+        match self {
+            WireError::Length { len, record } => {
+                write!(
+                    f,
+                    "{len} bytes is not a whole number of {record}-byte records"
+                )
+            }
+            WireError::Flag { job, value } => {
+                write!(f, "job {job}: noise-free flag {value} (must be 0 or 1)")
+            }
+        }
     }
 }
 
 impl std::error::Error for WireError {}
 
 /// The jobs as bytes: per job the genes, the seed and the episode length, little-endian,
-/// bit-exact (NaN payloads and −0 included).
+/// bit-exact (NaN payloads and −0 included), then the noise-free flag.
 pub fn encode_jobs(jobs: &[Job]) -> Vec<u8> {
     let mut out = Vec::with_capacity(jobs.len() * JOB_BYTES);
     for j in jobs {
@@ -165,34 +182,42 @@ pub fn encode_jobs(jobs: &[Job]) -> Vec<u8> {
         }
         out.extend_from_slice(&j.seed.to_le_bytes());
         out.extend_from_slice(&j.episode_s.to_bits().to_le_bytes());
+        out.push(u8::from(j.quiet));
     }
     out
 }
 
 /// The jobs [`encode_jobs`] wrote; refused if the length is not a multiple of
-/// [`JOB_BYTES`].
+/// [`JOB_BYTES`] or a noise-free flag is neither 0 nor 1.
 pub fn decode_jobs(bytes: &[u8]) -> Result<Vec<Job>, WireError> {
     let chunks = bytes.chunks_exact(JOB_BYTES);
     if !chunks.remainder().is_empty() {
-        return Err(WireError {
+        return Err(WireError::Length {
             len: bytes.len(),
             record: JOB_BYTES,
         });
     }
-    Ok(chunks
-        .map(|c| {
+    chunks
+        .enumerate()
+        .map(|(i, c)| {
             let mut genes = [0.0f32; GENOME_LEN];
             for (g, b) in genes.iter_mut().zip(c.chunks_exact(4)) {
                 *g = f32::from_bits(u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
             }
             let tail = &c[GENOME_LEN * 4..];
-            Job {
+            let quiet = match tail[16] {
+                0 => false,
+                1 => true,
+                value => return Err(WireError::Flag { job: i, value }),
+            };
+            Ok(Job {
                 genes,
                 seed: u64_le(&tail[..8]),
                 episode_s: f64::from_bits(u64_le(&tail[8..16])),
-            }
+                quiet,
+            })
         })
-        .collect())
+        .collect()
 }
 
 /// The outcomes as bytes: fitness, distance, speed, survived time, heading; f64
@@ -218,7 +243,7 @@ pub fn encode_outcomes(outcomes: &[Outcome]) -> Vec<u8> {
 pub fn decode_outcomes(bytes: &[u8]) -> Result<Vec<Outcome>, WireError> {
     let chunks = bytes.chunks_exact(OUTCOME_BYTES);
     if !chunks.remainder().is_empty() {
-        return Err(WireError {
+        return Err(WireError::Length {
             len: bytes.len(),
             record: OUTCOME_BYTES,
         });
@@ -805,6 +830,7 @@ mod tests {
             genes,
             seed,
             episode_s,
+            quiet: false,
         }
     }
 
@@ -824,7 +850,14 @@ mod tests {
             &bytes[GENOME_LEN * 4..GENOME_LEN * 4 + 8],
             &[8, 7, 6, 5, 4, 3, 2, 1]
         );
-        assert_eq!(&bytes[JOB_BYTES - 8..], &2.5f64.to_le_bytes());
+        assert_eq!(&bytes[JOB_BYTES - 9..JOB_BYTES - 1], &2.5f64.to_le_bytes());
+        assert_eq!(bytes[JOB_BYTES - 1], 0);
+        let quiet = Job {
+            quiet: true,
+            ..job(genes, 1, 2.5)
+        };
+        assert_eq!(encode_jobs(&[quiet])[JOB_BYTES - 1], 1);
+        assert_eq!(decode_jobs(&encode_jobs(&[quiet])).unwrap(), vec![quiet]);
     }
 
     #[test]
@@ -860,11 +893,14 @@ mod tests {
         assert_eq!(decode_jobs(&[]).unwrap(), vec![]);
         assert_eq!(
             decode_jobs(&bytes[..JOB_BYTES + 3]),
-            Err(WireError {
+            Err(WireError::Length {
                 len: JOB_BYTES + 3,
                 record: JOB_BYTES
             })
         );
+        let mut bad = bytes.clone();
+        bad[2 * JOB_BYTES - 1] = 2;
+        assert_eq!(decode_jobs(&bad), Err(WireError::Flag { job: 1, value: 2 }));
         assert!(decode_outcomes(&[0u8; OUTCOME_BYTES - 1]).is_err());
         assert!(parse_result(1, &[1, 0]).is_err());
         assert!(parse_result(1, &[2, 0, 0, 0, 9]).is_err());
@@ -895,7 +931,10 @@ mod tests {
                 *v = f32::from_bits(if i < 32 { genes[i] } else { tail[i - 32] });
             }
             let jobs: Vec<Job> = (0..n as u64)
-                .map(|k| job(g, seed ^ k, f64::from_bits(len_bits)))
+                .map(|k| Job {
+                    quiet: k % 2 == 1,
+                    ..job(g, seed ^ k, f64::from_bits(len_bits))
+                })
                 .collect();
             let back = decode_jobs(&encode_jobs(&jobs)).unwrap();
             prop_assert_eq!(back.len(), n);
@@ -903,6 +942,7 @@ mod tests {
                 prop_assert_eq!(a.genes.map(f32::to_bits), b.genes.map(f32::to_bits));
                 prop_assert_eq!(a.seed, b.seed);
                 prop_assert_eq!(a.episode_s.to_bits(), b.episode_s.to_bits());
+                prop_assert_eq!(a.quiet, b.quiet);
             }
         }
 

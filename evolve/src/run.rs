@@ -353,7 +353,19 @@ impl Run {
     pub fn step(&mut self, evaluator: &dyn Evaluator) -> Result<GenStats, RunError> {
         let gen_no = self.state.generation;
         let seed = self.config.run.seed;
-        let k = self.config.fitness.seeds_per_genome;
+        // Noise-free generations need one episode per genome: the others would repeat it.
+        let quiet = gen_no < self.config.fitness.quiet_generations;
+        let k = if quiet {
+            1
+        } else {
+            self.config.fitness.seeds_per_genome
+        };
+        if !quiet && gen_no == self.config.fitness.quiet_generations && gen_no > 0 {
+            // Noise-free fitness is not comparable with noisy fitness (it is higher): the
+            // best so far and the hall of the final choice start again with the noise.
+            self.state.best = None;
+            self.state.hall.clear();
+        }
         let episode_s = self.config.episode_seconds(gen_no);
         let genomes = self.state.search.ask(seed, gen_no);
         let common = self.config.fitness.common_seeds;
@@ -367,6 +379,7 @@ impl Run {
                     genes: *genes,
                     seed: derive_seed(seed, gen_no, index, e as u64),
                     episode_s,
+                    quiet,
                 })
             })
             .collect();

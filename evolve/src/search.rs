@@ -73,6 +73,7 @@ impl Search {
                     max_restarts: config.cmaes.max_restarts,
                     tol_x: config.cmaes.tol_x,
                     stagnation_generations: config.cmaes.stagnation_generations,
+                    restart_from: config.cmaes.restart_from,
                 })))
             }
             StrategyKind::Ga => {

@@ -162,6 +162,7 @@ pub fn select(
                 genes: c.genes,
                 seed,
                 episode_s: cfg.seconds,
+                quiet: false,
             })
         })
         .collect();

@@ -30,6 +30,7 @@ pub fn episode(job: &Job, noise: NoiseLevel, backlash_deg: f64) -> Result<Outcom
             });
         }
     };
+    let noise = if job.quiet { NoiseLevel::None } else { noise };
     let cfg = episode_config(noise, backlash_deg, job.episode_s);
     let m = run_episode(&genome, &cfg, job.seed).map_err(|e| EvalError::Backend(e.to_string()))?;
     Ok(Outcome {
@@ -76,11 +77,38 @@ mod tests {
             genes: *genome.genes(),
             seed: 7,
             episode_s: 4.0,
+            quiet: false,
         };
         let m = run_episode(&genome, &episode_config(NoiseLevel::Paper, 1.0, 4.0), 7).unwrap();
         assert!(m.heading_rad.abs() > 1e-4, "{}", m.heading_rad);
         let o = episode(&job, NoiseLevel::Paper, 1.0).unwrap();
         assert_eq!(o.fitness, m.fitness);
         assert_eq!(o.heading_rad, m.heading_rad);
+    }
+
+    #[test]
+    fn a_quiet_job_runs_without_noise() {
+        let genome = Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+        let job = Job {
+            genes: *genome.genes(),
+            seed: 7,
+            episode_s: 3.0,
+            quiet: true,
+        };
+        let none = run_episode(&genome, &episode_config(NoiseLevel::None, 1.0, 3.0), 7).unwrap();
+        let paper = run_episode(&genome, &episode_config(NoiseLevel::Paper, 1.0, 3.0), 7).unwrap();
+        assert_ne!(none.fitness, paper.fitness);
+        assert_eq!(
+            episode(&job, NoiseLevel::Paper, 1.0).unwrap().fitness,
+            none.fitness
+        );
+        let noisy = Job {
+            quiet: false,
+            ..job
+        };
+        assert_eq!(
+            episode(&noisy, NoiseLevel::Paper, 1.0).unwrap().fitness,
+            paper.fitness
+        );
     }
 }

@@ -51,7 +51,8 @@ fn seeded_runs_are_bit_identical_across_thread_counts() {
             "{strategy:?}: 1 vs 3 threads"
         );
         assert_eq!(a.generation, 4);
-        assert_eq!(a.evaluations, 4 * 4 * 2);
+        // Generation 0 is noise-free: one episode per genome.
+        assert_eq!(a.evaluations, 4 + 3 * 4 * 2);
         let best = std::fs::read(tmp.path().join("t1/best.bin")).unwrap();
         assert_eq!(best, std::fs::read(tmp.path().join("t2/best.bin")).unwrap());
         // The episodes are not all alike: the seeds and genomes matter.
@@ -244,6 +245,7 @@ fn seeds_per_genome(common: bool) -> Vec<Vec<Vec<u64>>> {
     let tmp = tempfile::tempdir().unwrap();
     let mut config = tiny_walk(StrategyKind::Cmaes);
     config.fitness.common_seeds = common;
+    config.fitness.quiet_generations = 0;
     let (pop, k) = (config.search.population, config.fitness.seeds_per_genome);
     let ev = Recorder::default();
     let mut run = Run::create(&tmp.path().join("r"), config).unwrap();
@@ -279,6 +281,33 @@ fn common_seeds_give_every_genome_of_a_generation_the_same_noise() {
 }
 
 #[test]
+fn quiet_generations_run_one_noise_free_episode_per_genome_then_start_the_best_again() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut config = tiny_walk(StrategyKind::Cmaes);
+    config.fitness.quiet_generations = 2;
+    let (pop, k) = (config.search.population, config.fitness.seeds_per_genome);
+    let ev = Recorder::default();
+    let mut run = Run::create(&tmp.path().join("r"), config).unwrap();
+    for _ in 0..2 {
+        run.step(&ev).unwrap();
+    }
+    let ck = reproducible(&tmp.path().join("r"));
+    assert_eq!(ck.best.as_ref().map(|b| b.generation < 2), Some(true));
+    assert!(!ck.hall.is_empty());
+    run.step(&ev).unwrap();
+    let jobs = ev.0.into_inner().unwrap();
+    assert_eq!(jobs.len(), 2 * pop + pop * k);
+    assert!(jobs[..2 * pop].iter().all(|j| j.quiet));
+    assert!(jobs[2 * pop..].iter().all(|j| !j.quiet));
+    // The noisy generation's seeds are the ones a run without quiet generations uses.
+    assert_eq!(jobs[2 * pop].seed, evolve::derive_seed(1, 2, 0, 0));
+    // The best and the hall now hold only the noisy generation.
+    let ck = reproducible(&tmp.path().join("r"));
+    assert_eq!(ck.best.map(|b| b.generation), Some(2));
+    assert!(ck.hall.iter().all(|b| b.generation == 2), "{:?}", ck.hall);
+}
+
+#[test]
 fn bad_configs_are_refused_with_the_key_named() {
     let tmp = tempfile::tempdir().unwrap();
     for (text, key) in [
@@ -289,6 +318,11 @@ fn bad_configs_are_refused_with_the_key_named() {
             "[fitness]\nheading_weight = -1.0\n",
             "fitness.heading_weight",
         ),
+        (
+            "[fitness]\nquiet_generations = 2000000\n",
+            "fitness.quiet_generations",
+        ),
+        ("[cmaes]\nrestart_from = \"best\"\n", "restart_from"),
     ] {
         let p = tmp.path().join("bad.toml");
         std::fs::write(&p, text).unwrap();
