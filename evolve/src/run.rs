@@ -354,13 +354,14 @@ impl Run {
         let gen_no = self.state.generation;
         let seed = self.config.run.seed;
         // Noise-free generations need one episode per genome: the others would repeat it.
-        let quiet = gen_no < self.config.fitness.quiet_generations;
+        let quiet_generations = self.config.fitness.quiet_generations;
+        let quiet = gen_no < quiet_generations;
         let k = if quiet {
             1
         } else {
             self.config.fitness.seeds_per_genome
         };
-        if !quiet && gen_no == self.config.fitness.quiet_generations && gen_no > 0 {
+        if gen_no == quiet_generations && gen_no > 0 {
             // Noise-free fitness is not comparable with noisy fitness (it is higher): the
             // best so far and the hall of the final choice start again with the noise.
             self.state.best = None;
