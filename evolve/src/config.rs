@@ -158,9 +158,10 @@ pub struct FitnessConfig {
     /// Straight walking: a positive fitness is scaled by `1 − w · min(1, |heading| / 45°)`,
     /// with the torso heading at the end of the episode and 45° the path limit (0: the
     /// paper's fitness alone; 1: a gait that ends turned by the limit scores nothing). The
-    /// weight grows in with the episode length ([`Config::heading_weight`]) and applies in
-    /// full to the final choice. An open-loop gait that turns slowly leaves a 120 s path
-    /// although it keeps its line for the length of an evolution episode.
+    /// weight grows in over `episode_ramp_generations` after the noise-free generations
+    /// ([`Config::heading_weight`]) and applies in full to the final choice. An open-loop
+    /// gait that turns slowly leaves a 120 s path although it keeps its line for the
+    /// length of an evolution episode.
     pub heading_weight: f64,
     /// The first this many generations are noise-free: one episode per genome without
     /// noise (a noise-free episode does not depend on its seed). Without noise the search
@@ -457,11 +458,18 @@ impl Config {
         }
     }
 
-    /// The weight of the final heading in generation `generation`: `heading_weight`, grown
-    /// in with the episode length over `episode_ramp_generations`. From the start, it made
-    /// a fresh search settle for a straight dive forward, since the first gaits turn.
+    /// The weight of the final heading in generation `generation`: 0 in the noise-free
+    /// generations, then `heading_weight`, grown in linearly over
+    /// `episode_ramp_generations` from the first noisy generation (with no noise-free
+    /// generations: together with the episode length). From the start, it made a fresh
+    /// search settle for a straight dive forward, since the first gaits turn; during the
+    /// noise-free generations it held the search at a slow gait.
     pub fn heading_weight(&self, generation: u64) -> f64 {
-        self.fitness.heading_weight * self.ramp(generation).unwrap_or(1.0)
+        let quiet = self.fitness.quiet_generations;
+        if generation < quiet {
+            return 0.0;
+        }
+        self.fitness.heading_weight * self.ramp(generation - quiet).unwrap_or(1.0)
     }
 
     /// The default configuration as TOML, with every key documented.
@@ -512,7 +520,7 @@ noise = "paper"              # "none", "paper" or "strong"
 backlash_deg = 1.0           # gear backlash of every servo, degrees
 common_seeds = false         # true: all genomes of a generation meet the same noise seeds
 heading_weight = 0.0         # straight walking: fitness x (1 - w * |final heading| / 45 deg),
-                             # grown in with the episode length
+                             # grown in over episode_ramp_generations after the quiet ones
 quiet_generations = 0        # the first generations run without noise, one episode per genome
                              # (0: noise from the start, as the paper did)
 
@@ -593,6 +601,24 @@ mod tests {
         assert_eq!(c.episode_seconds(50), 17.5);
         assert_eq!(c.episode_seconds(100), 30.0);
         assert_eq!(c.episode_seconds(1000), 30.0);
+    }
+
+    #[test]
+    fn the_heading_weight_grows_in_after_the_noise_free_generations() {
+        let mut c = Config::default();
+        c.fitness.heading_weight = 0.8;
+        c.fitness.quiet_generations = 150;
+        assert_eq!(c.heading_weight(0), 0.0);
+        assert_eq!(c.heading_weight(149), 0.0);
+        assert_eq!(c.heading_weight(150), 0.0);
+        assert!((c.heading_weight(200) - 0.4).abs() < 1e-12);
+        assert_eq!(c.heading_weight(250), 0.8);
+        assert_eq!(c.heading_weight(1000), 0.8);
+        // The episode length keeps its own schedule from generation 0.
+        assert_eq!(c.episode_seconds(150), 30.0);
+        c.fitness.episode_ramp_generations = 0;
+        assert_eq!(c.heading_weight(149), 0.0);
+        assert_eq!(c.heading_weight(150), 0.8);
     }
 
     #[test]
