@@ -170,6 +170,11 @@ pub struct FitnessConfig {
     /// since noise-free fitness is not comparable with noisy fitness. 0: noisy from the
     /// start, as the paper did.
     pub quiet_generations: u64,
+    /// Episode length in the noisy generations after `quiet_generations`, simulated
+    /// seconds (0: the episode schedule's length, as in the noise-free ones). Longer
+    /// episodes let the noisy search see the falls and drifts that come after the
+    /// schedule's episode length; the fast noise-free gaits have them.
+    pub noisy_episode_s: f64,
 }
 
 /// `[select]`
@@ -260,6 +265,7 @@ impl Default for FitnessConfig {
             common_seeds: false,
             heading_weight: 0.0,
             quiet_generations: 0,
+            noisy_episode_s: 0.0,
         }
     }
 }
@@ -412,6 +418,14 @@ impl Config {
             0,
             1_000_000,
         )?;
+        if self.fitness.noisy_episode_s != 0.0 {
+            check_f64(
+                "fitness.noisy_episode_s",
+                self.fitness.noisy_episode_s,
+                0.1,
+                3600.0,
+            )?;
+        }
         check_int("select.finalists", self.select.finalists, 0, 1000)?;
         check_int("select.seeds", self.select.seeds, 1, 1000)?;
         check_f64("select.seconds", self.select.seconds, 0.1, 36_000.0)?;
@@ -449,9 +463,13 @@ impl Config {
     }
 
     /// The episode length in `generation`: linear from `episode_start_s` to
-    /// `episode_end_s` over `episode_ramp_generations`.
+    /// `episode_end_s` over `episode_ramp_generations`; `noisy_episode_s`, when set, from
+    /// the end of the noise-free generations on (if there are any).
     pub fn episode_seconds(&self, generation: u64) -> f64 {
         let f = &self.fitness;
+        if f.quiet_generations > 0 && generation >= f.quiet_generations && f.noisy_episode_s > 0.0 {
+            return f.noisy_episode_s;
+        }
         match self.ramp(generation) {
             Some(t) => f.episode_start_s + (f.episode_end_s - f.episode_start_s) * t,
             None => f.episode_end_s,
@@ -523,6 +541,7 @@ heading_weight = 0.0         # straight walking: fitness x (1 - w * |final headi
                              # grown in over episode_ramp_generations after the quiet ones
 quiet_generations = 0        # the first generations run without noise, one episode per genome
                              # (0: noise from the start, as the paper did)
+noisy_episode_s = 0.0        # episode length after the quiet generations (0: as scheduled)
 
 [select]
 finalists = 8                # at the end, the run's 8 best distinct genomes, the best of each of
@@ -619,6 +638,30 @@ mod tests {
         c.fitness.episode_ramp_generations = 0;
         assert_eq!(c.heading_weight(149), 0.0);
         assert_eq!(c.heading_weight(150), 0.8);
+    }
+
+    #[test]
+    fn noisy_episodes_can_be_longer_than_the_schedule() {
+        let mut c = Config::default();
+        c.fitness.noisy_episode_s = 50.0;
+        // Without noise-free generations every generation is noisy and follows the schedule.
+        assert_eq!(c.episode_seconds(0), 5.0);
+        assert_eq!(c.episode_seconds(400), 30.0);
+        c.fitness.quiet_generations = 400;
+        assert_eq!(c.episode_seconds(50), 17.5);
+        assert_eq!(c.episode_seconds(399), 30.0);
+        assert_eq!(c.episode_seconds(400), 50.0);
+        assert_eq!(c.episode_seconds(1000), 50.0);
+        c.fitness.noisy_episode_s = 0.0;
+        assert_eq!(c.episode_seconds(400), 30.0);
+        for bad in ["-1.0", "0.05", "nan", "1e9"] {
+            let e =
+                Config::from_toml(&format!("[fitness]\nnoisy_episode_s = {bad}\n")).unwrap_err();
+            assert!(
+                e.to_string().contains("fitness.noisy_episode_s"),
+                "{bad}: {e}"
+            );
+        }
     }
 
     #[test]
