@@ -641,6 +641,17 @@ mod tests {
     }
 
     #[test]
+    fn the_fast_walker_example_differs_from_the_default_in_its_three_keys() {
+        let c = Config::from_toml(include_str!("../examples/fast-walker.toml")).unwrap();
+        let mut d = Config::default();
+        assert_ne!(c, d);
+        d.run.generations = 540;
+        d.fitness.quiet_generations = 400;
+        d.fitness.noisy_episode_s = 50.0;
+        assert_eq!(c, d);
+    }
+
+    #[test]
     fn noisy_episodes_can_be_longer_than_the_schedule() {
         let mut c = Config::default();
         c.fitness.noisy_episode_s = 50.0;
