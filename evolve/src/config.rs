@@ -171,9 +171,10 @@ pub struct FitnessConfig {
     /// start, as the paper did.
     pub quiet_generations: u64,
     /// Episode length in the noisy generations after `quiet_generations`, simulated
-    /// seconds (0: the episode schedule's length, as in the noise-free ones). Longer
-    /// episodes let the noisy search see the falls and drifts that come after the
-    /// schedule's episode length; the fast noise-free gaits have them.
+    /// seconds (0: the episode schedule's length, as in the noise-free ones; an error
+    /// with no noise-free generations). Longer episodes let the noisy search see the
+    /// falls and drifts that come after the schedule's episode length; the fast
+    /// noise-free gaits have them.
     pub noisy_episode_s: f64,
 }
 
@@ -419,6 +420,14 @@ impl Config {
             1_000_000,
         )?;
         if self.fitness.noisy_episode_s != 0.0 {
+            if self.fitness.quiet_generations == 0 {
+                return Err(range(
+                    "fitness.noisy_episode_s",
+                    "sets the episodes after fitness.quiet_generations, which is 0: set that \
+                     too, or leave this at 0 and use fitness.episode_end_s"
+                        .to_owned(),
+                ));
+            }
             check_f64(
                 "fitness.noisy_episode_s",
                 self.fitness.noisy_episode_s,
@@ -541,7 +550,8 @@ heading_weight = 0.0         # straight walking: fitness x (1 - w * |final headi
                              # grown in over episode_ramp_generations after the quiet ones
 quiet_generations = 0        # the first generations run without noise, one episode per genome
                              # (0: noise from the start, as the paper did)
-noisy_episode_s = 0.0        # episode length after the quiet generations (0: as scheduled)
+noisy_episode_s = 0.0        # episode length after the quiet generations (0: as scheduled;
+                             # needs quiet_generations > 0)
 
 [select]
 finalists = 8                # at the end, the run's 8 best distinct genomes, the best of each of
@@ -655,9 +665,6 @@ mod tests {
     fn noisy_episodes_can_be_longer_than_the_schedule() {
         let mut c = Config::default();
         c.fitness.noisy_episode_s = 50.0;
-        // Without noise-free generations every generation is noisy and follows the schedule.
-        assert_eq!(c.episode_seconds(0), 5.0);
-        assert_eq!(c.episode_seconds(400), 30.0);
         c.fitness.quiet_generations = 400;
         assert_eq!(c.episode_seconds(50), 17.5);
         assert_eq!(c.episode_seconds(399), 30.0);
@@ -665,14 +672,18 @@ mod tests {
         assert_eq!(c.episode_seconds(1000), 50.0);
         c.fitness.noisy_episode_s = 0.0;
         assert_eq!(c.episode_seconds(400), 30.0);
+        let toml = |s: &str| format!("[fitness]\nquiet_generations = 1\nnoisy_episode_s = {s}\n");
+        Config::from_toml(&toml("50.0")).unwrap();
         for bad in ["-1.0", "0.05", "nan", "1e9"] {
-            let e =
-                Config::from_toml(&format!("[fitness]\nnoisy_episode_s = {bad}\n")).unwrap_err();
-            assert!(
-                e.to_string().contains("fitness.noisy_episode_s"),
-                "{bad}: {e}"
-            );
+            let e = Config::from_toml(&toml(bad)).unwrap_err().to_string();
+            assert!(e.contains("fitness.noisy_episode_s: must be"), "{bad}: {e}");
         }
+        // Without noise-free generations there is no "after" for it to act on.
+        let e = Config::from_toml("[fitness]\nnoisy_episode_s = 50.0\n").unwrap_err();
+        assert!(
+            e.to_string().contains("quiet_generations, which is 0"),
+            "{e}"
+        );
     }
 
     #[test]
