@@ -13,6 +13,7 @@ use evolve::evaluator::{Evaluator, LocalEvaluator, Problem};
 use evolve::run::{Run, write_atomic};
 use evolve::validate::validate;
 use indicatif::{ProgressBar, ProgressStyle};
+use sim_harness::AbortReason;
 
 /// Evolve walking gaits for the simulated 19-DoF Bioloid, as in the paper, faster.
 ///
@@ -445,7 +446,7 @@ fn report(
     if let Some(s) = &run.state().selection {
         let w = s.winner();
         eprintln!(
-            "evolve: chose {} (generation {}) of {} finalists: {:.3} m, {:.3} m/s, survived >= {:.1} s of {} s on {} fresh seeds: {}",
+            "evolve: chose {} (generation {}) of {} finalists: {:.3} m, {:.3} m/s, walked >= {:.1} s of {} s (to a fall or the path's edge) on {} fresh seeds: {}",
             w.source,
             w.generation,
             s.finalists.len(),
@@ -466,12 +467,25 @@ fn report(
         );
     }
     if let Some(v) = v {
+        let count =
+            |f: fn(Option<AbortReason>) -> bool| v.episodes.iter().filter(|m| f(m.aborted)).count();
+        let unstable = count(|a| a == Some(AbortReason::Unstable));
         eprintln!(
-            "evolve: validation {}: {} of {} seeds survived {} s; mean speed {:.3} m/s, shortest distance {:.2} m",
+            "evolve: validation {}: {} of {} seeds walked the {} s ({} fell, {} left the path{}); mean speed {:.3} m/s, shortest distance {:.2} m",
             if v.passed { "PASSED" } else { "FAILED" },
-            v.episodes.iter().filter(|m| m.aborted.is_none()).count(),
+            count(|a| a.is_none()),
             v.episodes.len(),
             v.seconds,
+            count(|a| matches!(a, Some(AbortReason::TorsoLow | AbortReason::TorsoTilt))),
+            count(|a| matches!(
+                a,
+                Some(AbortReason::LateralDeviation | AbortReason::HeadingDeviation)
+            )),
+            if unstable > 0 {
+                format!(", {unstable} went numerically unstable")
+            } else {
+                String::new()
+            },
             v.mean_speed_mps,
             v.min_distance_m
         );
