@@ -476,11 +476,8 @@ fn report(
             count(|a| a.is_none()),
             v.episodes.len(),
             v.seconds,
-            count(|a| matches!(a, Some(AbortReason::TorsoLow | AbortReason::TorsoTilt))),
-            count(|a| matches!(
-                a,
-                Some(AbortReason::LateralDeviation | AbortReason::HeadingDeviation)
-            )),
+            count(|a| a.is_some_and(AbortReason::is_fall)),
+            count(|a| a.is_some_and(AbortReason::is_path_loss)),
             if unstable > 0 {
                 format!(", {unstable} went numerically unstable")
             } else {

@@ -137,6 +137,21 @@ pub enum AbortReason {
     Unstable,
 }
 
+impl AbortReason {
+    /// The robot fell (torso too low or tilted): what the paper's criterion counts.
+    pub fn is_fall(self) -> bool {
+        matches!(self, AbortReason::TorsoLow | AbortReason::TorsoTilt)
+    }
+
+    /// The robot left the path (sideways or by heading), standing.
+    pub fn is_path_loss(self) -> bool {
+        matches!(
+            self,
+            AbortReason::LateralDeviation | AbortReason::HeadingDeviation
+        )
+    }
+}
+
 impl core::fmt::Display for AbortReason {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str(match self {
@@ -827,7 +842,20 @@ fn next_push(rng: &mut ChaCha8Rng, mean_s: f32, dt: f64, min_steps: u64) -> u64 
 
 #[cfg(test)]
 mod tests {
-    use super::heading_of;
+    use super::{AbortReason, heading_of};
+
+    #[test]
+    fn an_abort_is_a_fall_or_a_path_loss_or_neither_never_both() {
+        use AbortReason::*;
+        let fall = [TorsoLow, TorsoTilt].map(|a| (a.is_fall(), a.is_path_loss()));
+        let path = [LateralDeviation, HeadingDeviation].map(|a| (a.is_fall(), a.is_path_loss()));
+        assert_eq!(fall, [(true, false); 2]);
+        assert_eq!(path, [(false, true); 2]);
+        assert_eq!(
+            (Unstable.is_fall(), Unstable.is_path_loss()),
+            (false, false)
+        );
+    }
 
     /// The quaternion (x, y, z, w) of a rotation by `deg` about the unit `axis`.
     fn about(axis: [f32; 3], deg: f32) -> [f32; 4] {
