@@ -189,6 +189,11 @@ pub struct SelectConfig {
     pub seeds: usize,
     /// Simulated seconds per finalist episode.
     pub seconds: f64,
+    /// The finalists' episodes end at a fall only, not at the path's edge, and the choice
+    /// ranks the fewest falls first, then the mean fitness: what the validation's "120 s
+    /// without a fall" asks. `false`: the episodes end at the path's edge too, as in the
+    /// search, and the mean fitness alone decides.
+    pub falls_only: bool,
 }
 
 /// `[validate]`
@@ -277,6 +282,7 @@ impl Default for SelectConfig {
             finalists: 8,
             seeds: 4,
             seconds: 120.0,
+            falls_only: true,
         }
     }
 }
@@ -560,6 +566,9 @@ finalists = 8                # at the end, the run's 8 best distinct genomes, th
                              # single best evaluation of the run)
 seeds = 4                    # fresh noise seeds per finalist
 seconds = 120.0              # simulated seconds per finalist episode
+falls_only = true            # the finalists' episodes end at a fall only, not at the path's
+                             # edge, and the fewest falls win, then the best mean (false: they
+                             # end at the path's edge too and the best mean alone wins)
 
 [validate]
 enabled = true               # robustness check of the best genome at the end

@@ -24,6 +24,9 @@ pub struct Job {
     /// Run the episode without noise, whatever the problem's noise level (the noise-free
     /// first generations, `fitness.quiet_generations`).
     pub quiet: bool,
+    /// The episode ends at a fall only, not where the robot leaves the path (the final
+    /// choice's episodes, `select.falls_only`).
+    pub falls_only: bool,
 }
 
 /// What one episode gave.

@@ -420,6 +420,7 @@ fn report(
                     "mean_fitness": w.mean_fitness,
                     "mean_speed_mps": w.mean_speed_mps,
                     "min_survived_s": w.min_survived_s,
+                    "falls": w.falls,
                 })
             }),
             "validation": v.map(|v| serde_json::json!({
@@ -445,16 +446,22 @@ fn report(
     );
     if let Some(s) = &run.state().selection {
         let w = s.winner();
+        let ends = match w.falls {
+            Some(n) => format!("fell on {n} of them"),
+            None => format!(
+                "walked >= {:.1} s of {} s (to a fall or the path's edge)",
+                w.min_survived_s, s.seconds
+            ),
+        };
         eprintln!(
-            "evolve: chose {} (generation {}) of {} finalists: {:.3} m, {:.3} m/s, walked >= {:.1} s of {} s (to a fall or the path's edge) on {} fresh seeds: {}",
+            "evolve: chose {} (generation {}) of {} finalists: {:.3} m, {:.3} m/s on {} fresh seeds x {} s, {ends}: {}",
             w.source,
             w.generation,
             s.finalists.len(),
             w.mean_fitness,
             w.mean_speed_mps,
-            w.min_survived_s,
-            s.seconds,
             s.seeds.len(),
+            s.seconds,
             dir.join("best.json").display()
         );
     } else if let Some(b) = best {

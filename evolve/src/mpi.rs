@@ -44,7 +44,7 @@ use crate::evaluator::{EvalError, Evaluator, Job, LocalEvaluator, Outcome, Probl
 pub const EXIT_WORKER_LOST: i32 = 4;
 
 /// Bytes of one [`Job`] on the wire: 34 genes (f32), seed (u64), episode length (f64),
-/// noise-free flag (u8, 0 or 1).
+/// a flag byte (bit 0 noise-free, bit 1 falls only; other bits are refused).
 pub const JOB_BYTES: usize = GENOME_LEN * 4 + 8 + 8 + 1;
 /// Bytes of one [`Outcome`] on the wire: five f64.
 pub const OUTCOME_BYTES: usize = 5 * 8;
@@ -145,7 +145,7 @@ pub enum WireError {
         /// The size of one record, bytes.
         record: usize,
     },
-    /// A job's noise-free flag is neither 0 nor 1.
+    /// A job's flag byte has bits other than [`FLAG_QUIET`] and [`FLAG_FALLS_ONLY`].
     Flag {
         /// The job's index in the message.
         job: usize,
@@ -164,7 +164,11 @@ impl fmt::Display for WireError {
                 )
             }
             WireError::Flag { job, value } => {
-                write!(f, "job {job}: noise-free flag {value} (must be 0 or 1)")
+                write!(
+                    f,
+                    "job {job}: flag byte {value:#04x} has unknown bits (known: 0x01 \
+                     noise-free, 0x02 falls only)"
+                )
             }
         }
     }
@@ -172,8 +176,14 @@ impl fmt::Display for WireError {
 
 impl std::error::Error for WireError {}
 
+/// Bit 0 of a job's flag byte: [`Job::quiet`].
+pub const FLAG_QUIET: u8 = 0x01;
+/// Bit 1 of a job's flag byte: [`Job::falls_only`].
+pub const FLAG_FALLS_ONLY: u8 = 0x02;
+
 /// The jobs as bytes: per job the genes, the seed and the episode length, little-endian,
-/// bit-exact (NaN payloads and −0 included), then the noise-free flag.
+/// bit-exact (NaN payloads and −0 included), then a flag byte ([`FLAG_QUIET`],
+/// [`FLAG_FALLS_ONLY`]).
 pub fn encode_jobs(jobs: &[Job]) -> Vec<u8> {
     let mut out = Vec::with_capacity(jobs.len() * JOB_BYTES);
     for j in jobs {
@@ -182,13 +192,15 @@ pub fn encode_jobs(jobs: &[Job]) -> Vec<u8> {
         }
         out.extend_from_slice(&j.seed.to_le_bytes());
         out.extend_from_slice(&j.episode_s.to_bits().to_le_bytes());
-        out.push(u8::from(j.quiet));
+        out.push(
+            if j.quiet { FLAG_QUIET } else { 0 } | if j.falls_only { FLAG_FALLS_ONLY } else { 0 },
+        );
     }
     out
 }
 
 /// The jobs [`encode_jobs`] wrote; refused if the length is not a multiple of
-/// [`JOB_BYTES`] or a noise-free flag is neither 0 nor 1.
+/// [`JOB_BYTES`] or a flag byte has unknown bits.
 pub fn decode_jobs(bytes: &[u8]) -> Result<Vec<Job>, WireError> {
     let chunks = bytes.chunks_exact(JOB_BYTES);
     if !chunks.remainder().is_empty() {
@@ -205,16 +217,19 @@ pub fn decode_jobs(bytes: &[u8]) -> Result<Vec<Job>, WireError> {
                 *g = f32::from_bits(u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
             }
             let tail = &c[GENOME_LEN * 4..];
-            let quiet = match tail[16] {
-                0 => false,
-                1 => true,
-                value => return Err(WireError::Flag { job: i, value }),
-            };
+            let flags = tail[16];
+            if flags & !(FLAG_QUIET | FLAG_FALLS_ONLY) != 0 {
+                return Err(WireError::Flag {
+                    job: i,
+                    value: flags,
+                });
+            }
             Ok(Job {
                 genes,
                 seed: u64_le(&tail[..8]),
                 episode_s: f64::from_bits(u64_le(&tail[8..16])),
-                quiet,
+                quiet: flags & FLAG_QUIET != 0,
+                falls_only: flags & FLAG_FALLS_ONLY != 0,
             })
         })
         .collect()
@@ -831,6 +846,7 @@ mod tests {
             seed,
             episode_s,
             quiet: false,
+            falls_only: false,
         }
     }
 
@@ -858,6 +874,20 @@ mod tests {
         };
         assert_eq!(encode_jobs(&[quiet])[JOB_BYTES - 1], 1);
         assert_eq!(decode_jobs(&encode_jobs(&[quiet])).unwrap(), vec![quiet]);
+        let falls_only = Job {
+            falls_only: true,
+            ..job(genes, 1, 2.5)
+        };
+        assert_eq!(encode_jobs(&[falls_only])[JOB_BYTES - 1], 2);
+        let both = Job {
+            quiet: true,
+            ..falls_only
+        };
+        assert_eq!(encode_jobs(&[both])[JOB_BYTES - 1], 3);
+        assert_eq!(
+            decode_jobs(&encode_jobs(&[falls_only, both])).unwrap(),
+            vec![falls_only, both]
+        );
     }
 
     #[test]
@@ -899,8 +929,18 @@ mod tests {
             })
         );
         let mut bad = bytes.clone();
-        bad[2 * JOB_BYTES - 1] = 2;
-        assert_eq!(decode_jobs(&bad), Err(WireError::Flag { job: 1, value: 2 }));
+        bad[2 * JOB_BYTES - 1] = 4;
+        assert_eq!(decode_jobs(&bad), Err(WireError::Flag { job: 1, value: 4 }));
+        bad[2 * JOB_BYTES - 1] = 0x83;
+        let e = decode_jobs(&bad).unwrap_err();
+        assert_eq!(
+            e,
+            WireError::Flag {
+                job: 1,
+                value: 0x83
+            }
+        );
+        assert!(e.to_string().contains("0x83"), "{e}");
         assert!(decode_outcomes(&[0u8; OUTCOME_BYTES - 1]).is_err());
         assert!(parse_result(1, &[1, 0]).is_err());
         assert!(parse_result(1, &[2, 0, 0, 0, 9]).is_err());
@@ -933,6 +973,7 @@ mod tests {
             let jobs: Vec<Job> = (0..n as u64)
                 .map(|k| Job {
                     quiet: k % 2 == 1,
+                    falls_only: k % 4 >= 2,
                     ..job(g, seed ^ k, f64::from_bits(len_bits))
                 })
                 .collect();
@@ -943,6 +984,7 @@ mod tests {
                 prop_assert_eq!(a.seed, b.seed);
                 prop_assert_eq!(a.episode_s.to_bits(), b.episode_s.to_bits());
                 prop_assert_eq!(a.quiet, b.quiet);
+                prop_assert_eq!(a.falls_only, b.falls_only);
             }
         }
 

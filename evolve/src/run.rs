@@ -381,6 +381,7 @@ impl Run {
                     seed: derive_seed(seed, gen_no, index, e as u64),
                     episode_s,
                     quiet,
+                    falls_only: false,
                 })
             })
             .collect();

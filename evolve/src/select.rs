@@ -6,8 +6,10 @@
 //! candidates as it goes (the best distinct genomes of the whole run, the best of each
 //! recent generation, and at the end CMA-ES's mean), and [`select`] runs every one of them
 //! on the same fresh seeds (common random numbers, so they meet the same disturbances) for
-//! `select.seconds` each. The candidate with the highest mean fitness becomes `best.json` /
-//! `best.bin`. The seeds come from a stream of their own, different from the search's and
+//! `select.seconds` each. With `select.falls_only` (the default) those episodes end at a
+//! fall only, not at the path's edge, and the candidate that fell on the fewest seeds
+//! wins, the highest mean fitness among those; otherwise the highest mean fitness alone.
+//! The winner becomes `best.json` / `best.bin`. The seeds come from a stream of their own, different from the search's and
 //! from the validation's, so the validation that follows is not the one the choice was
 //! made on.
 
@@ -43,6 +45,10 @@ pub struct Finalist {
     pub mean_speed_mps: f64,
     /// Shortest time survived over the selection seeds, s.
     pub min_survived_s: f64,
+    /// On how many selection seeds it fell (with `select.falls_only`; `None` otherwise,
+    /// when an early end can also be the path's edge).
+    #[serde(default)]
+    pub falls: Option<usize>,
 }
 
 /// The result of the final choice.
@@ -143,7 +149,9 @@ pub fn candidates(hall: &[Best], recent: &[Best], extra: Vec<Candidate>) -> Vec<
 
 /// Runs every candidate on the same `cfg.seeds` fresh seeds for `cfg.seconds` and chooses
 /// the one with the highest mean fitness, the heading weighted by `heading_weight`
-/// ([`straightness`]; ties: the one listed first). `None` when there are no candidates.
+/// ([`straightness`]; ties: the one listed first); with `cfg.falls_only`, among those that
+/// fell on the fewest seeds, the episodes ending at a fall only. `None` when there are no
+/// candidates.
 pub fn select(
     candidates: Vec<Candidate>,
     cfg: &SelectConfig,
@@ -163,6 +171,7 @@ pub fn select(
                 seed,
                 episode_s: cfg.seconds,
                 quiet: false,
+                falls_only: cfg.falls_only,
             })
         })
         .collect();
@@ -189,6 +198,9 @@ pub fn select(
                     / n,
                 mean_speed_mps: mean(|x| x.speed_mps),
                 min_survived_s: o.iter().map(|x| x.survived_s).fold(f64::INFINITY, f64::min),
+                falls: cfg
+                    .falls_only
+                    .then(|| o.iter().filter(|x| fell(x, cfg.seconds)).count()),
                 source: c.source,
                 genes: c.genes.to_vec(),
                 run_fitness: c.run_fitness,
@@ -199,9 +211,10 @@ pub fn select(
         .collect();
     let mut chosen = 0;
     for (i, f) in finalists.iter().enumerate() {
-        // NaN never wins.
-        if f.mean_fitness > finalists[chosen].mean_fitness
-            || finalists[chosen].mean_fitness.is_nan()
+        let c = &finalists[chosen];
+        // Fewer falls win (`None` when not counted: equal); then the mean. NaN never wins.
+        if f.falls < c.falls
+            || (f.falls == c.falls && (f.mean_fitness > c.mean_fitness || c.mean_fitness.is_nan()))
         {
             chosen = i;
         }
@@ -212,6 +225,13 @@ pub fn select(
         finalists,
         chosen,
     }))
+}
+
+/// Whether an episode of `seconds` ended early: with the path's limits off
+/// (`Job::falls_only`), only a fall ends one. The simulation's last step may overshoot
+/// the length by a fraction of a step, never fall short of it by a millisecond.
+fn fell(o: &Outcome, seconds: f64) -> bool {
+    o.survived_s + 1e-3 < seconds
 }
 
 #[cfg(test)]
@@ -297,6 +317,7 @@ mod tests {
             finalists: 2,
             seeds: 3,
             seconds: 7.0,
+            falls_only: true,
         };
         let s = select(
             candidates(&hall, &[], Vec::new()),
@@ -333,6 +354,7 @@ mod tests {
             finalists: 2,
             seeds: 2,
             seconds: 7.0,
+            falls_only: true,
         };
         let choose = |w: f64| {
             let s = select(candidates(&hall, &[], Vec::new()), &cfg, w, 42, &FirstGene);
@@ -340,5 +362,91 @@ mod tests {
         };
         assert_eq!(choose(0.0), "best 2");
         assert_eq!(choose(1.0), "best 1");
+    }
+
+    /// Walks as [`FirstGene`] scores, but falls at `genes[2]` seconds when that is
+    /// positive, and leaves the path at `genes[3]` seconds when that is positive and the
+    /// job keeps the path's limits.
+    struct Falls;
+    impl Evaluator for Falls {
+        fn evaluate(&self, jobs: &[Job]) -> Result<Vec<Outcome>, EvalError> {
+            Ok(jobs
+                .iter()
+                .map(|j| {
+                    let mut end = j.episode_s;
+                    if j.genes[2] > 0.0 {
+                        end = end.min(f64::from(j.genes[2]));
+                    }
+                    if !j.falls_only && j.genes[3] > 0.0 {
+                        end = end.min(f64::from(j.genes[3]));
+                    }
+                    Outcome {
+                        fitness: f64::from(j.genes[0]) * end / j.episode_s,
+                        distance_m: 0.0,
+                        speed_mps: 0.0,
+                        survived_s: end,
+                        heading_rad: 0.0,
+                    }
+                })
+                .collect())
+        }
+    }
+
+    fn walker(speed: f32, falls_at: f32, leaves_path_at: f32, generation: u64) -> Best {
+        let mut b = best(0.0, 1.0, generation);
+        b.genes[0] = speed;
+        b.genes[2] = falls_at;
+        b.genes[3] = leaves_path_at;
+        b
+    }
+
+    #[test]
+    fn falls_only_ranks_the_fewest_falls_first_and_ignores_the_path() {
+        // "best 1" goes furthest until it falls at 80 s; "best 2" never falls but leaves
+        // the path at 10 s; "best 3" is the slowest and keeps the path.
+        let hall = vec![
+            walker(9.0, 80.0, 0.0, 1),
+            walker(6.0, 0.0, 10.0, 2),
+            walker(5.0, 0.0, 0.0, 3),
+        ];
+        let mut cfg = SelectConfig {
+            finalists: 3,
+            seeds: 2,
+            seconds: 100.0,
+            falls_only: true,
+        };
+        let s = select(candidates(&hall, &[], Vec::new()), &cfg, 0.0, 1, &Falls)
+            .unwrap()
+            .unwrap();
+        let falls: Vec<Option<usize>> = s.finalists.iter().map(|f| f.falls).collect();
+        assert_eq!(falls, vec![Some(2), Some(0), Some(0)]);
+        // The path's edge did not end "best 2"'s episodes: it walked the whole 100 s.
+        assert_eq!(s.finalists[1].min_survived_s, 100.0);
+        assert_eq!(s.winner().source, "best 2");
+
+        // With the path's limits, its episodes end at 10 s and the mean alone decides:
+        // the walker that falls wins.
+        cfg.falls_only = false;
+        let s = select(candidates(&hall, &[], Vec::new()), &cfg, 0.0, 1, &Falls)
+            .unwrap()
+            .unwrap();
+        assert!(s.finalists.iter().all(|f| f.falls.is_none()));
+        assert_eq!(s.finalists[1].min_survived_s, 10.0);
+        assert_eq!(s.winner().source, "best 1");
+    }
+
+    #[test]
+    fn an_episode_that_overshoots_its_length_by_a_step_did_not_fall() {
+        let o = |survived_s| Outcome {
+            fitness: 1.0,
+            distance_m: 1.0,
+            speed_mps: 0.0,
+            survived_s,
+            heading_rad: 0.0,
+        };
+        assert!(!fell(&o(120.0000062584877), 120.0));
+        assert!(!fell(&o(120.0), 120.0));
+        assert!(fell(&o(119.9), 120.0));
+        assert!(fell(&o(0.0), 120.0));
     }
 }

@@ -14,6 +14,18 @@ pub fn episode_config(noise: NoiseLevel, backlash_deg: f64, duration_s: f64) -> 
     cfg
 }
 
+/// The episode configuration of a job: [`episode_config`], without noise for a quiet
+/// job, and without the path's limits (only a fall ends it) for a falls-only one.
+pub fn job_config(job: &Job, noise: NoiseLevel, backlash_deg: f64) -> EpisodeConfig {
+    let noise = if job.quiet { NoiseLevel::None } else { noise };
+    let mut cfg = episode_config(noise, backlash_deg, job.episode_s);
+    if job.falls_only {
+        cfg.abort.max_lateral_m = f32::INFINITY;
+        cfg.abort.max_heading_rad = f32::INFINITY;
+    }
+    cfg
+}
+
 /// Runs one walking episode: the paper's fitness, and the final heading for
 /// [`straightness`]. A genome the simulation refuses scores −∞ rather than failing the
 /// run; an invalid configuration is an error.
@@ -30,8 +42,7 @@ pub fn episode(job: &Job, noise: NoiseLevel, backlash_deg: f64) -> Result<Outcom
             });
         }
     };
-    let noise = if job.quiet { NoiseLevel::None } else { noise };
-    let cfg = episode_config(noise, backlash_deg, job.episode_s);
+    let cfg = job_config(job, noise, backlash_deg);
     let m = run_episode(&genome, &cfg, job.seed).map_err(|e| EvalError::Backend(e.to_string()))?;
     Ok(Outcome {
         fitness: m.fitness,
@@ -78,6 +89,7 @@ mod tests {
             seed: 7,
             episode_s: 4.0,
             quiet: false,
+            falls_only: false,
         };
         let m = run_episode(&genome, &episode_config(NoiseLevel::Paper, 1.0, 4.0), 7).unwrap();
         assert!(m.heading_rad.abs() > 1e-4, "{}", m.heading_rad);
@@ -94,6 +106,7 @@ mod tests {
             seed: 7,
             episode_s: 3.0,
             quiet: true,
+            falls_only: false,
         };
         let none = run_episode(&genome, &episode_config(NoiseLevel::None, 1.0, 3.0), 7).unwrap();
         let paper = run_episode(&genome, &episode_config(NoiseLevel::Paper, 1.0, 3.0), 7).unwrap();
@@ -110,5 +123,35 @@ mod tests {
             episode(&noisy, NoiseLevel::Paper, 1.0).unwrap().fitness,
             paper.fitness
         );
+    }
+
+    #[test]
+    fn a_falls_only_job_keeps_the_fall_limits_and_drops_the_path_limits() {
+        let job = Job {
+            genes: [0.0; controller::GENOME_LEN],
+            seed: 3,
+            episode_s: 120.0,
+            quiet: false,
+            falls_only: false,
+        };
+        let limits = AbortThresholds::default();
+        let path = job_config(&job, NoiseLevel::Paper, 1.0);
+        assert_eq!(path.abort, limits);
+        assert_eq!(path, episode_config(NoiseLevel::Paper, 1.0, 120.0));
+        let falls = job_config(
+            &Job {
+                falls_only: true,
+                ..job
+            },
+            NoiseLevel::Paper,
+            1.0,
+        );
+        assert_eq!(falls.abort.min_torso_height_m, limits.min_torso_height_m);
+        assert_eq!(falls.abort.max_tilt_rad, limits.max_tilt_rad);
+        assert_eq!(falls.abort.max_lateral_m, f32::INFINITY);
+        assert_eq!(falls.abort.max_heading_rad, f32::INFINITY);
+        // Nothing else changes: the same noise, servos and length.
+        assert_eq!(falls.noise, path.noise);
+        assert_eq!(falls.duration_s, path.duration_s);
     }
 }
