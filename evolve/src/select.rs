@@ -9,9 +9,9 @@
 //! `select.seconds` each. With `select.falls_only` (the default) those episodes end at a
 //! fall only, not at the path's edge, and the candidate that fell on the fewest seeds
 //! wins, the highest mean fitness among those; otherwise the highest mean fitness alone.
-//! The winner becomes `best.json` / `best.bin`. The seeds come from a stream of their own, different from the search's and
-//! from the validation's, so the validation that follows is not the one the choice was
-//! made on.
+//! The winner becomes `best.json` / `best.bin`. The seeds come from a stream of their
+//! own, different from the search's and from the validation's, so the validation that
+//! follows is not the one the choice was made on.
 
 use serde::{Deserialize, Serialize};
 
