@@ -228,8 +228,9 @@ pub fn select(
 }
 
 /// Whether an episode of `seconds` ended early: with the path's limits off
-/// (`Job::falls_only`), only a fall ends one. The simulation's last step may overshoot
-/// the length by a fraction of a step, never fall short of it by a millisecond.
+/// (`Job::falls_only`), only a fall ends one, or a simulation gone numerically unstable,
+/// which counts as one here too. The simulation's last step may overshoot the length by
+/// a fraction of a step, never fall short of it by a millisecond.
 fn fell(o: &Outcome, seconds: f64) -> bool {
     o.survived_s + 1e-3 < seconds
 }
