@@ -176,6 +176,16 @@ pub struct FitnessConfig {
     /// falls and drifts that come after the schedule's episode length; the fast
     /// noise-free gaits have them.
     pub noisy_episode_s: f64,
+    /// The noisy generations' episodes end at a fall only, not at the path's edge (the
+    /// final choice's do so by default, `select.falls_only`): their fitness is the
+    /// distance walked until a fall, what the validation's "120 s without a fall" asks.
+    /// Noise-free generations keep the path's limits, which keep the first gait straight.
+    pub falls_only: bool,
+    /// Standing: in the noisy generations, a positive fitness of an episode that ended in
+    /// a fall is scaled by `1 − w · (1 − survived / episode length)` (0: off; 1: a gait
+    /// that falls halfway keeps half its distance). Needs `falls_only`, where an episode
+    /// that ends early is a fall.
+    pub fall_weight: f64,
 }
 
 /// `[select]`
@@ -272,6 +282,8 @@ impl Default for FitnessConfig {
             heading_weight: 0.0,
             quiet_generations: 0,
             noisy_episode_s: 0.0,
+            falls_only: false,
+            fall_weight: 0.0,
         }
     }
 }
@@ -441,6 +453,15 @@ impl Config {
                 3600.0,
             )?;
         }
+        check_f64("fitness.fall_weight", self.fitness.fall_weight, 0.0, 1.0)?;
+        if self.fitness.fall_weight != 0.0 && !self.fitness.falls_only {
+            return Err(range(
+                "fitness.fall_weight",
+                "weighs falls, which only fitness.falls_only = true tells from leaving the \
+                 path: set that too"
+                    .to_owned(),
+            ));
+        }
         check_int("select.finalists", self.select.finalists, 0, 1000)?;
         check_int("select.seeds", self.select.seeds, 1, 1000)?;
         check_f64("select.seconds", self.select.seconds, 0.1, 36_000.0)?;
@@ -558,12 +579,16 @@ quiet_generations = 0        # the first generations run without noise, one epis
                              # (0: noise from the start, as the paper did)
 noisy_episode_s = 0.0        # episode length after the quiet generations (0: as scheduled;
                              # needs quiet_generations > 0)
+falls_only = false           # true: the noisy generations' episodes end at a fall only, not at
+                             # the path's edge (the noise-free ones keep the path's limits)
+fall_weight = 0.0            # a fallen episode's fitness x (1 - w * (1 - survived / length)),
+                             # in the noisy generations; needs falls_only = true
 
 [select]
 finalists = 8                # at the end, the run's 8 best distinct genomes, the best of each of
                              # the last 8 generations and CMA-ES's mean are re-evaluated on the
-                             # same fresh seeds; the best mean becomes best.json (0: keep the
-                             # single best evaluation of the run)
+                             # same fresh seeds; the winner (see falls_only) becomes best.json
+                             # (0: keep the single best evaluation of the run)
 seeds = 4                    # fresh noise seeds per finalist
 seconds = 120.0              # simulated seconds per finalist episode
 falls_only = true            # the finalists' episodes end at a fall only, not at the path's

@@ -27,7 +27,7 @@ use crate::config::{Aggregate, Config, ConfigError};
 use crate::evaluator::{EvalError, Evaluator, Job, derive_seed};
 use crate::search::Search;
 use crate::select::{Candidate, Selection, candidates, keep_in_hall, keep_recent, select};
-use crate::walk::straightness;
+use crate::walk::{standing, straightness};
 
 /// The checkpoint format version.
 pub const CHECKPOINT_VERSION: u32 = 1;
@@ -370,6 +370,7 @@ impl Run {
         let episode_s = self.config.episode_seconds(gen_no);
         let genomes = self.state.search.ask(seed, gen_no);
         let common = self.config.fitness.common_seeds;
+        let falls_only = !quiet && self.config.fitness.falls_only;
         let jobs: Vec<Job> = genomes
             .iter()
             .enumerate()
@@ -381,7 +382,7 @@ impl Run {
                     seed: derive_seed(seed, gen_no, index, e as u64),
                     episode_s,
                     quiet,
-                    falls_only: false,
+                    falls_only,
                 })
             })
             .collect();
@@ -396,10 +397,16 @@ impl Run {
         let mut fitness = Vec::with_capacity(genomes.len());
         let mut speed = Vec::with_capacity(genomes.len());
         let heading_weight = self.config.heading_weight(gen_no);
+        let fall_weight = if falls_only {
+            self.config.fitness.fall_weight
+        } else {
+            0.0
+        };
         for chunk in outcomes.chunks(k) {
-            let f = chunk
-                .iter()
-                .map(|o| straightness(o.fitness, o.heading_rad, heading_weight));
+            let f = chunk.iter().map(|o| {
+                let f = straightness(o.fitness, o.heading_rad, heading_weight);
+                standing(f, o, episode_s, fall_weight)
+            });
             fitness.push(match self.config.fitness.aggregate {
                 Aggregate::Mean => f.sum::<f64>() / k as f64,
                 Aggregate::Min => f.fold(f64::INFINITY, f64::min),

@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::SelectConfig;
 use crate::evaluator::{EvalError, Evaluator, Job, Outcome, derive_seed};
 use crate::run::Best;
-use crate::walk::straightness;
+use crate::walk::{fell, straightness};
 use controller::GENOME_LEN;
 
 /// The stream tag of the selection seeds (validation uses `u64::MAX`).
@@ -227,14 +227,6 @@ pub fn select(
     }))
 }
 
-/// Whether an episode of `seconds` ended early: with the path's limits off
-/// (`Job::falls_only`), only a fall ends one, or a simulation gone numerically unstable,
-/// which counts as one here too. The simulation's last step may overshoot the length by
-/// a fraction of a step, never fall short of it by a millisecond.
-fn fell(o: &Outcome, seconds: f64) -> bool {
-    o.survived_s + 1e-3 < seconds
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -434,20 +426,5 @@ mod tests {
         assert!(s.finalists.iter().all(|f| f.falls.is_none()));
         assert_eq!(s.finalists[1].min_survived_s, 10.0);
         assert_eq!(s.winner().source, "best 1");
-    }
-
-    #[test]
-    fn an_episode_that_overshoots_its_length_by_a_step_did_not_fall() {
-        let o = |survived_s| Outcome {
-            fitness: 1.0,
-            distance_m: 1.0,
-            speed_mps: 0.0,
-            survived_s,
-            heading_rad: 0.0,
-        };
-        assert!(!fell(&o(120.0000062584877), 120.0));
-        assert!(!fell(&o(120.0), 120.0));
-        assert!(fell(&o(119.9), 120.0));
-        assert!(fell(&o(0.0), 120.0));
     }
 }

@@ -66,6 +66,27 @@ pub fn straightness(f: f64, heading_rad: f64, weight: f64) -> f64 {
     f * (1.0 - weight * (heading_rad.abs() / limit).min(1.0))
 }
 
+/// Whether an episode of `seconds` ended early: with the path's limits off
+/// (`Job::falls_only`), only a fall ends one, or a simulation gone numerically unstable,
+/// which counts as one here too. The simulation's last step may overshoot the length by
+/// a fraction of a step, never fall short of it by a millisecond.
+pub fn fell(o: &Outcome, seconds: f64) -> bool {
+    o.survived_s + 1e-3 < seconds
+}
+
+/// The fitness `f` of a falls-only episode of `seconds` with the fall weighted by
+/// `weight` (0 to 1): if it fell ([`fell`]), a positive fitness is scaled by
+/// `1 − weight · (1 − survived / seconds)`, so that with weight 1 a gait that falls
+/// halfway keeps half its distance (a quarter of what standing would have walked). A
+/// negative fitness is left as it is, so that falling never improves it.
+pub fn standing(f: f64, o: &Outcome, seconds: f64, weight: f64) -> f64 {
+    if f <= 0.0 || weight == 0.0 || !fell(o, seconds) {
+        return f;
+    }
+    let lost = 1.0 - (o.survived_s / seconds).clamp(0.0, 1.0);
+    f * (1.0 - weight * lost)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -153,5 +174,41 @@ mod tests {
         // Nothing else changes: the same noise, servos and length.
         assert_eq!(falls.noise, path.noise);
         assert_eq!(falls.duration_s, path.duration_s);
+    }
+
+    #[test]
+    fn an_episode_that_overshoots_its_length_by_a_step_did_not_fall() {
+        let o = |survived_s| Outcome {
+            fitness: 1.0,
+            distance_m: 1.0,
+            speed_mps: 0.0,
+            survived_s,
+            heading_rad: 0.0,
+        };
+        assert!(!fell(&o(120.0000062584877), 120.0));
+        assert!(!fell(&o(120.0), 120.0));
+        assert!(fell(&o(119.9), 120.0));
+        assert!(fell(&o(0.0), 120.0));
+    }
+
+    #[test]
+    fn standing_scales_a_fallen_episode_by_the_time_it_lost() {
+        let o = |survived_s| Outcome {
+            fitness: 4.0,
+            distance_m: 4.0,
+            speed_mps: 0.0,
+            survived_s,
+            heading_rad: 0.0,
+        };
+        // Stood the 50 s (or overshot by a step): unchanged, whatever the weight.
+        assert_eq!(standing(4.0, &o(50.0), 50.0, 1.0), 4.0);
+        assert_eq!(standing(4.0, &o(50.000006), 50.0, 1.0), 4.0);
+        // Fell at 25 s: half the fitness with weight 1, three quarters with 0.5.
+        assert!((standing(4.0, &o(25.0), 50.0, 1.0) - 2.0).abs() < 1e-12);
+        assert!((standing(4.0, &o(25.0), 50.0, 0.5) - 3.0).abs() < 1e-12);
+        assert!(standing(4.0, &o(0.0), 50.0, 1.0).abs() < 1e-12);
+        assert_eq!(standing(4.0, &o(25.0), 50.0, 0.0), 4.0);
+        // Walking backwards and falling never scores better.
+        assert_eq!(standing(-0.3, &o(10.0), 50.0, 1.0), -0.3);
     }
 }

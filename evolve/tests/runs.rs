@@ -307,6 +307,65 @@ fn quiet_generations_run_one_noise_free_episode_per_genome_then_start_the_best_a
     assert!(ck.hall.iter().all(|b| b.generation == 2), "{:?}", ck.hall);
 }
 
+/// Runs no episode: every job walks 2 m; the first genome of each batch (a generation)
+/// falls a quarter of the way through its episodes.
+#[derive(Default)]
+struct Faller(std::sync::Mutex<Vec<Job>>);
+
+impl Evaluator for Faller {
+    fn evaluate(&self, jobs: &[Job]) -> Result<Vec<Outcome>, EvalError> {
+        self.0.lock().unwrap().extend_from_slice(jobs);
+        Ok(jobs
+            .iter()
+            .map(|j| Outcome {
+                fitness: 2.0,
+                distance_m: 2.0,
+                speed_mps: 0.0,
+                survived_s: if j.genes == jobs[0].genes {
+                    j.episode_s / 4.0
+                } else {
+                    j.episode_s
+                },
+                heading_rad: 0.0,
+            })
+            .collect())
+    }
+}
+
+/// Each generation's fitness figures (best, worst) and jobs, for a run of 1 noise-free
+/// generation and 1 noisy one with `falls_only` and `fall_weight` as given.
+fn falls_run(falls_only: bool, fall_weight: f64) -> (Vec<(f64, f64)>, Vec<Job>) {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut config = tiny_walk(StrategyKind::Cmaes);
+    config.fitness.quiet_generations = 1;
+    config.fitness.falls_only = falls_only;
+    config.fitness.fall_weight = fall_weight;
+    let ev = Faller::default();
+    let mut run = Run::create(&tmp.path().join("r"), config).unwrap();
+    let stats = (0..2)
+        .map(|_| run.step(&ev).map(|s| (s.best, s.worst)).unwrap())
+        .collect();
+    (stats, ev.0.into_inner().unwrap())
+}
+
+#[test]
+fn falls_only_ends_the_noisy_episodes_at_a_fall_and_fall_weight_scales_them() {
+    let (stats, jobs) = falls_run(true, 1.0);
+    let pop = tiny_walk(StrategyKind::Cmaes).search.population;
+    // The noise-free generation keeps the path's limits; the noisy one drops them.
+    assert!(jobs[..pop].iter().all(|j| j.quiet && !j.falls_only));
+    assert!(jobs[pop..].iter().all(|j| !j.quiet && j.falls_only));
+    // Noise-free, nothing is weighed: every genome scores its 2 m.
+    assert_eq!(stats[0], (2.0, 2.0));
+    // Noisy: the genome whose episodes fell at a quarter keeps a quarter of its 2 m.
+    assert_eq!(stats[1], (2.0, 0.5));
+    // Without the weight, or without falls_only (the weight needs it), falls cost nothing.
+    assert_eq!(falls_run(true, 0.0).0[1], (2.0, 2.0));
+    let (stats, jobs) = falls_run(false, 0.0);
+    assert_eq!(stats[1], (2.0, 2.0));
+    assert!(jobs.iter().all(|j| !j.falls_only));
+}
+
 #[test]
 fn bad_configs_are_refused_with_the_key_named() {
     let tmp = tempfile::tempdir().unwrap();
@@ -323,6 +382,11 @@ fn bad_configs_are_refused_with_the_key_named() {
             "fitness.quiet_generations",
         ),
         ("[cmaes]\nrestart_from = \"best\"\n", "restart_from"),
+        ("[fitness]\nfall_weight = 0.5\n", "fitness.falls_only"),
+        (
+            "[fitness]\nfalls_only = true\nfall_weight = 2.0\n",
+            "fitness.fall_weight",
+        ),
     ] {
         let p = tmp.path().join("bad.toml");
         std::fs::write(&p, text).unwrap();
