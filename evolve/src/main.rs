@@ -13,7 +13,6 @@ use evolve::evaluator::{Evaluator, LocalEvaluator, Problem};
 use evolve::run::{Run, write_atomic};
 use evolve::validate::validate;
 use indicatif::{ProgressBar, ProgressStyle};
-use sim_harness::AbortReason;
 
 /// Evolve walking gaits for the simulated 19-DoF Bioloid, as in the paper, faster.
 ///
@@ -445,23 +444,9 @@ fn report(
         t0.elapsed().as_secs_f64()
     );
     if let Some(s) = &run.state().selection {
-        let w = s.winner();
-        let ends = match w.falls {
-            Some(n) => format!("fell on {n} of them"),
-            None => format!(
-                "walked >= {:.1} s of {} s (to a fall or the path's edge)",
-                w.min_survived_s, s.seconds
-            ),
-        };
         eprintln!(
-            "evolve: chose {} (generation {}) of {} finalists: {:.3} m, {:.3} m/s on {} fresh seeds x {} s, {ends}: {}",
-            w.source,
-            w.generation,
-            s.finalists.len(),
-            w.mean_fitness,
-            w.mean_speed_mps,
-            s.seeds.len(),
-            s.seconds,
+            "evolve: {}: {}",
+            s.summary(),
             dir.join("best.json").display()
         );
     } else if let Some(b) = best {
@@ -474,25 +459,7 @@ fn report(
         );
     }
     if let Some(v) = v {
-        let count =
-            |f: fn(Option<AbortReason>) -> bool| v.episodes.iter().filter(|m| f(m.aborted)).count();
-        let unstable = count(|a| a == Some(AbortReason::Unstable));
-        eprintln!(
-            "evolve: validation {}: {} of {} seeds walked the {} s ({} fell, {} left the path{}); mean speed {:.3} m/s, shortest distance {:.2} m",
-            if v.passed { "PASSED" } else { "FAILED" },
-            count(|a| a.is_none()),
-            v.episodes.len(),
-            v.seconds,
-            count(|a| a.is_some_and(AbortReason::is_fall)),
-            count(|a| a.is_some_and(AbortReason::is_path_loss)),
-            if unstable > 0 {
-                format!(", {unstable} went numerically unstable")
-            } else {
-                String::new()
-            },
-            v.mean_speed_mps,
-            v.min_distance_m
-        );
+        eprintln!("evolve: validation {}", v.summary());
     }
     Ok(())
 }

@@ -69,6 +69,29 @@ impl Selection {
     pub fn winner(&self) -> &Finalist {
         &self.finalists[self.chosen]
     }
+
+    /// One line on the choice, as evolve prints it at the end of a run: which finalist,
+    /// its figures, and how its episodes ended.
+    pub fn summary(&self) -> String {
+        let w = self.winner();
+        let ends = match w.falls {
+            Some(n) => format!("fell on {n} of them"),
+            None => format!(
+                "walked >= {:.1} s of {} s (to a fall or the path's edge)",
+                w.min_survived_s, self.seconds
+            ),
+        };
+        format!(
+            "chose {} (generation {}) of {} finalists: {:.3} m, {:.3} m/s on {} fresh seeds x {} s, {ends}",
+            w.source,
+            w.generation,
+            self.finalists.len(),
+            w.mean_fitness,
+            w.mean_speed_mps,
+            self.seeds.len(),
+            self.seconds,
+        )
+    }
 }
 
 /// The seeds of the final choice for a run seed.
@@ -426,5 +449,42 @@ mod tests {
         assert!(s.finalists.iter().all(|f| f.falls.is_none()));
         assert_eq!(s.finalists[1].min_survived_s, 10.0);
         assert_eq!(s.winner().source, "best 1");
+    }
+
+    #[test]
+    fn the_summary_says_how_the_chosen_finalist_ended() {
+        let finalist = |source: &str, falls| Finalist {
+            source: source.to_owned(),
+            genes: vec![0.0; GENOME_LEN],
+            run_fitness: None,
+            generation: 537,
+            outcomes: Vec::new(),
+            mean_fitness: 14.876,
+            mean_speed_mps: 0.12345,
+            min_survived_s: 61.25,
+            falls,
+        };
+        let mut s = Selection {
+            seconds: 120.0,
+            seeds: vec![1, 2, 3, 4],
+            finalists: vec![
+                finalist("best 1", Some(3)),
+                finalist("generation 537", Some(0)),
+            ],
+            chosen: 1,
+        };
+        assert_eq!(
+            s.summary(),
+            "chose generation 537 (generation 537) of 2 finalists: 14.876 m, 0.123 m/s \
+             on 4 fresh seeds x 120 s, fell on 0 of them"
+        );
+        s.chosen = 0;
+        s.finalists[0].falls = None;
+        assert!(
+            s.summary()
+                .ends_with("walked >= 61.2 s of 120 s (to a fall or the path's edge)"),
+            "{}",
+            s.summary()
+        );
     }
 }

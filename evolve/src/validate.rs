@@ -4,7 +4,7 @@
 
 use controller::Genome;
 use serde::{Deserialize, Serialize};
-use sim_harness::{Metrics, all_survived, run_episodes};
+use sim_harness::{AbortReason, Metrics, all_survived, run_episodes};
 
 use crate::config::ValidateConfig;
 use crate::evaluator::derive_seed;
@@ -25,6 +25,33 @@ pub struct Validation {
     pub mean_speed_mps: f64,
     /// Smallest distance over the seeds, m.
     pub min_distance_m: f64,
+}
+
+impl Validation {
+    /// One line on the check, as evolve prints it at the end of a run: the verdict, and
+    /// how many seeds walked the whole time, fell, or left the path standing.
+    pub fn summary(&self) -> String {
+        let count = |f: fn(Option<AbortReason>) -> bool| {
+            self.episodes.iter().filter(|m| f(m.aborted)).count()
+        };
+        let unstable = count(|a| a == Some(AbortReason::Unstable));
+        format!(
+            "{}: {} of {} seeds walked the {} s ({} fell, {} left the path{}); mean speed {:.3} m/s, shortest distance {:.2} m",
+            if self.passed { "PASSED" } else { "FAILED" },
+            count(|a| a.is_none()),
+            self.episodes.len(),
+            self.seconds,
+            count(|a| a.is_some_and(AbortReason::is_fall)),
+            count(|a| a.is_some_and(AbortReason::is_path_loss)),
+            if unstable > 0 {
+                format!(", {unstable} went numerically unstable")
+            } else {
+                String::new()
+            },
+            self.mean_speed_mps,
+            self.min_distance_m
+        )
+    }
 }
 
 /// Seeds for validation: from the run seed, in a stream of their own, so they differ
@@ -59,4 +86,63 @@ pub fn validate(
         seeds,
         episodes,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn metrics(aborted: Option<AbortReason>, survived_s: f64) -> Metrics {
+        Metrics {
+            fitness: 1.0,
+            distance_m: 1.0,
+            speed_mps: 0.1,
+            survived_s,
+            aborted,
+            sim_steps: 0,
+            wall_s: 0.0,
+            energy_j: 0.0,
+            mean_torque_nm: 0.0,
+            lateral_m: 0.0,
+            heading_rad: 0.0,
+            gear_impacts: 0,
+        }
+    }
+
+    #[test]
+    fn the_summary_tells_falls_from_leaving_the_path() {
+        let mut v = Validation {
+            passed: false,
+            seconds: 120.0,
+            seeds: vec![1, 2, 3, 4],
+            episodes: vec![
+                metrics(None, 120.0),
+                metrics(Some(AbortReason::TorsoTilt), 30.0),
+                metrics(Some(AbortReason::LateralDeviation), 60.0),
+                metrics(Some(AbortReason::HeadingDeviation), 90.0),
+            ],
+            mean_speed_mps: 0.1234,
+            min_distance_m: 3.456,
+        };
+        assert_eq!(
+            v.summary(),
+            "FAILED: 1 of 4 seeds walked the 120 s (1 fell, 2 left the path); \
+             mean speed 0.123 m/s, shortest distance 3.46 m"
+        );
+        v.episodes[1].aborted = Some(AbortReason::Unstable);
+        assert!(
+            v.summary()
+                .contains("(0 fell, 2 left the path, 1 went numerically unstable)"),
+            "{}",
+            v.summary()
+        );
+        v.passed = true;
+        v.episodes = vec![metrics(None, 120.0); 4];
+        assert!(
+            v.summary()
+                .starts_with("PASSED: 4 of 4 seeds walked the 120 s (0 fell, 0 left"),
+            "{}",
+            v.summary()
+        );
+    }
 }
