@@ -587,7 +587,7 @@ fall_weight = 0.0            # a fallen episode's fitness x (1 - w * (1 - surviv
 [select]
 finalists = 8                # at the end, the run's 8 best distinct genomes, the best of each of
                              # the last 8 generations and CMA-ES's mean are re-evaluated on the
-                             # same fresh seeds; the winner (see falls_only) becomes best.json
+                             # same fresh seeds; the winner (see falls_only below) is best.json
                              # (0: keep the single best evaluation of the run)
 seeds = 4                    # fresh noise seeds per finalist
 seconds = 120.0              # simulated seconds per finalist episode
