@@ -162,6 +162,16 @@ impl Cmaes {
         self.pending.clear();
     }
 
+    /// Starts again from `mean0` with the current population size: σ0, C0 and the paths
+    /// reset, as at the start. Not an IPOP restart: λ stays, and it does not count against
+    /// `max_restarts` (the run's fall guard, `cmaes.fall_restart_generations`). The
+    /// samples that follow differ from the first start's, because `ask`'s random stream
+    /// depends on the run's generation.
+    pub fn start_again(&mut self) {
+        self.mean = DVector::from_vec(self.settings.mean0.clone());
+        self.restart_with(self.params.lambda);
+    }
+
     /// Population size of the current (re)start.
     pub fn lambda(&self) -> usize {
         self.params.lambda
@@ -371,6 +381,25 @@ mod tests {
         assert!(before[0] > 0.5, "the search moved: {before:?}");
         assert_eq!(c.lambda(), 12);
         assert_eq!(c.mean(), &[0.0; 5]);
+    }
+
+    #[test]
+    fn starting_again_goes_back_to_mean0_with_the_same_population() {
+        let mut c = Cmaes::new(settings(RestartFrom::Mean));
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..20 {
+            let xs = c.ask(&mut rng);
+            let f: Vec<f64> = xs.iter().map(|x| x[0]).collect();
+            c.tell(&f);
+        }
+        assert!(c.mean()[0] > 0.5, "the search moved: {:?}", c.mean());
+        assert_ne!(c.step_size(), 0.3);
+        c.start_again();
+        assert_eq!(c.mean(), &[0.0; 5]);
+        assert_eq!(c.step_size(), 0.3);
+        assert_eq!(c.lambda(), 6);
+        assert_eq!(c.restarts(), 0, "not an IPOP restart");
+        assert_eq!(c.ask(&mut rng).len(), 6);
     }
 
     #[test]

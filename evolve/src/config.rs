@@ -131,6 +131,12 @@ pub struct CmaesConfig {
     /// Where a restart puts the mean: `"start"` (a fresh search) or `"mean"` (around the
     /// mean the search had reached, with σ0 and the doubled population).
     pub restart_from: RestartFrom,
+    /// The fall guard: when in this many generations in a row no episode lasted half its
+    /// length, the search has settled on a gait that tips over (a forward dive, which
+    /// walks a little before it falls and so beats standing), and it starts again from
+    /// the start, with the same population and fresh samples. 0: off. These restarts are
+    /// not IPOP's and do not count against `max_restarts`.
+    pub fall_restart_generations: u64,
 }
 
 /// `[fitness]`
@@ -264,6 +270,7 @@ impl Default for CmaesConfig {
             tol_x: 1e-9,
             stagnation_generations: 100,
             restart_from: RestartFrom::Start,
+            fall_restart_generations: 0,
         }
     }
 }
@@ -400,6 +407,20 @@ impl Config {
         )?;
         check_int("cmaes.max_restarts", self.cmaes.max_restarts, 0, 20)?;
         check_f64("cmaes.tol_x", self.cmaes.tol_x, 0.0, 1.0)?;
+        check_int(
+            "cmaes.fall_restart_generations",
+            self.cmaes.fall_restart_generations,
+            0,
+            1_000_000,
+        )?;
+        if self.cmaes.fall_restart_generations > 0 && self.search.strategy != StrategyKind::Cmaes {
+            return Err(range(
+                "cmaes.fall_restart_generations",
+                "starts CMA-ES again from its start, which the GA has not: set search.strategy \
+                 = \"cmaes\" or this to 0"
+                    .to_owned(),
+            ));
+        }
         check_int(
             "cmaes.stagnation_generations",
             self.cmaes.stagnation_generations,
@@ -563,6 +584,8 @@ max_restarts = 0             # IPOP restarts (each doubles the population); none
 tol_x = 1e-9                 # restart when the search distribution is this narrow
 stagnation_generations = 100 # restart when the median fitness stopped rising over this many generations
 restart_from = "start"       # a restart begins at the start ("start") or at the mean reached ("mean")
+fall_restart_generations = 0 # start again (same population) when in this many generations in a row
+                             # no episode lasted half its length, e.g. a forward dive (0: off)
 
 [fitness]
 seeds_per_genome = 3         # noise seeds (episodes) per genome

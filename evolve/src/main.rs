@@ -335,6 +335,16 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
             rate,
             s.step_size
         ));
+        if s.started_again && !args.json {
+            // Said even with --quiet: it changes what the run's log shows from here on.
+            bar.suspend(|| {
+                eprintln!(
+                    "evolve: generation {}: no episode lasted half its {} s in {} generations in \
+                     a row (a gait that tips over); the search starts again from the start",
+                    s.generation, s.episode_s, config.cmaes.fall_restart_generations
+                )
+            });
+        }
         if args.json {
             println!("{}", serde_json::to_string(&s)?);
         }

@@ -24,7 +24,7 @@ use controller::{BIOLOID_19, GENOME_LEN, Genome, GenomeFile};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{Aggregate, Config, ConfigError};
-use crate::evaluator::{EvalError, Evaluator, Job, derive_seed};
+use crate::evaluator::{EvalError, Evaluator, Job, Outcome, derive_seed};
 use crate::search::Search;
 use crate::select::{Candidate, Selection, candidates, keep_in_hall, keep_recent, select};
 use crate::walk::{standing, straightness};
@@ -53,6 +53,10 @@ pub struct GenStats {
     pub episode_s: f64,
     /// Wall time of the run so far, seconds (the only figure that is not reproducible).
     pub wall_s: f64,
+    /// The fall guard started the search again after this generation
+    /// (`cmaes.fall_restart_generations`).
+    #[serde(default)]
+    pub started_again: bool,
 }
 
 /// The best genome found so far.
@@ -92,6 +96,10 @@ pub struct Checkpoint {
     /// The final choice, once made ([`Run::select`]).
     #[serde(default)]
     pub selection: Option<Selection>,
+    /// Generations in a row, up to the last, in which no episode lasted half its length
+    /// (the fall guard, `cmaes.fall_restart_generations`).
+    #[serde(default)]
+    pub falling_generations: u64,
 }
 
 /// Why a run cannot go on.
@@ -199,6 +207,7 @@ impl Run {
             hall: Vec::new(),
             recent: Vec::new(),
             selection: None,
+            falling_generations: 0,
         };
         Ok(Run {
             dir: dir.to_path_buf(),
@@ -414,6 +423,7 @@ impl Run {
             speed.push(chunk.iter().map(|o| o.speed_mps).sum::<f64>() / k as f64);
         }
         self.state.search.tell(&fitness);
+        let started_again = self.fall_guard(&outcomes, episode_s);
 
         let (mut bi, mut wi) = (0, 0);
         for i in 0..fitness.len() {
@@ -455,10 +465,34 @@ impl Run {
             step_size: self.state.search.step_size(),
             episode_s,
             wall_s: self.wall_before + self.started.elapsed().as_secs_f64(),
+            started_again,
         };
         self.state.history.push(stats.clone());
         self.save(improved, true)?;
         Ok(stats)
+    }
+
+    /// The fall guard: counts the generations in a row in which no episode lasted half its
+    /// length, and after `cmaes.fall_restart_generations` of them starts the search again
+    /// (returns true). A search that settles on a gait that tips over, such as a forward
+    /// dive (which walks a little before it falls, and so beats standing still), does not
+    /// get out by itself; a walker, or a genome that stands, lasts its episodes.
+    fn fall_guard(&mut self, outcomes: &[Outcome], episode_s: f64) -> bool {
+        let limit = self.config.cmaes.fall_restart_generations;
+        if limit == 0 {
+            return false;
+        }
+        if outcomes.iter().any(|o| o.survived_s >= 0.5 * episode_s) {
+            self.state.falling_generations = 0;
+            return false;
+        }
+        self.state.falling_generations += 1;
+        if self.state.falling_generations < limit {
+            return false;
+        }
+        self.state.falling_generations = 0;
+        self.state.search.start_again();
+        true
     }
 
     fn save(&mut self, best_changed: bool, new_row: bool) -> Result<(), RunError> {

@@ -127,6 +127,15 @@ impl Search {
         }
     }
 
+    /// Starts the search again from its start, with fresh samples (the fall guard,
+    /// `cmaes.fall_restart_generations`, which the configuration allows for CMA-ES only).
+    pub fn start_again(&mut self) {
+        match self {
+            Search::Cmaes(c) => c.start_again(),
+            Search::Ga(_) => {}
+        }
+    }
+
     /// The current step size.
     pub fn step_size(&self) -> f64 {
         match self {

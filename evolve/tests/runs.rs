@@ -366,6 +366,107 @@ fn falls_only_ends_the_noisy_episodes_at_a_fall_and_fall_weight_scales_them() {
     assert!(jobs.iter().all(|j| !j.falls_only));
 }
 
+/// Runs no episode: every episode tips over at a fifth of its length (a forward dive),
+/// except in generation `stands`, where one genome stands its whole episode. Generations
+/// are counted by calls, from `first`.
+struct Diver {
+    calls: std::sync::Mutex<u64>,
+    stands: u64,
+}
+
+impl Diver {
+    fn new(first: u64, stands: u64) -> Diver {
+        Diver {
+            calls: std::sync::Mutex::new(first),
+            stands,
+        }
+    }
+}
+
+impl Evaluator for Diver {
+    fn evaluate(&self, jobs: &[Job]) -> Result<Vec<Outcome>, EvalError> {
+        let mut calls = self.calls.lock().unwrap();
+        let generation = *calls;
+        *calls += 1;
+        Ok(jobs
+            .iter()
+            .enumerate()
+            .map(|(i, j)| Outcome {
+                fitness: 0.18 + 0.01 * f64::from(j.genes[4]),
+                distance_m: 0.18,
+                speed_mps: 0.0,
+                survived_s: if generation == self.stands && i == 1 {
+                    j.episode_s
+                } else {
+                    0.2 * j.episode_s
+                },
+                heading_rad: 0.0,
+            })
+            .collect())
+    }
+}
+
+fn diving(fall_restart_generations: u64, generations: u64) -> Config {
+    let mut config = tiny_walk(StrategyKind::Cmaes);
+    config.cmaes.fall_restart_generations = fall_restart_generations;
+    config.run.generations = generations;
+    config
+}
+
+#[test]
+fn the_fall_guard_starts_a_diving_search_again() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("g");
+    let mut run = Run::create(&dir, diving(2, 7)).unwrap();
+    let ev = Diver::new(0, 3);
+    while !run.is_done() {
+        run.step(&ev).unwrap();
+    }
+    let h = &run.state().history;
+    // Generations 0 and 1 fall: the guard fires after 1. Generation 3 has an episode that
+    // stands, which clears the count; 4 and 5 fall, and it fires after 5.
+    let fired: Vec<u64> = h
+        .iter()
+        .filter(|s| s.started_again)
+        .map(|s| s.generation)
+        .collect();
+    assert_eq!(fired, [1, 5]);
+    assert_eq!(run.state().falling_generations, 1);
+    // Starting again resets the step size to σ0 (0.1 for the neuron genes); a generation
+    // that only tells moves it.
+    let sigma0 = Config::default().cmaes.sigma0;
+    assert_eq!(h[1].step_size, sigma0);
+    assert_eq!(h[5].step_size, sigma0);
+    assert_ne!(h[2].step_size, sigma0);
+    // The population stays (not IPOP's doubling): 4 quiet episodes, then 4 genomes × 2.
+    assert_eq!(run.state().evaluations, 4 + 6 * 8);
+
+    // Off (the default), the same falls change nothing.
+    let mut off = Run::create(&tmp.path().join("off"), diving(0, 7)).unwrap();
+    let ev = Diver::new(0, 3);
+    while !off.is_done() {
+        off.step(&ev).unwrap();
+    }
+    assert!(off.state().history.iter().all(|s| !s.started_again));
+    assert_eq!(off.state().falling_generations, 0);
+
+    // Stopped in the middle of a count of falls and resumed: the same run, bit for bit.
+    let part = tmp.path().join("part");
+    let mut run = Run::create(&part, diving(2, 7)).unwrap();
+    let ev = Diver::new(0, 3);
+    for _ in 0..5 {
+        run.step(&ev).unwrap();
+    }
+    assert_eq!(run.state().falling_generations, 1);
+    drop(run);
+    let mut run = Run::resume(&part).unwrap();
+    let ev = Diver::new(5, 3);
+    while !run.is_done() {
+        run.step(&ev).unwrap();
+    }
+    assert_eq!(reproducible(&part), reproducible(&dir));
+}
+
 #[test]
 fn bad_configs_are_refused_with_the_key_named() {
     let tmp = tempfile::tempdir().unwrap();
@@ -386,6 +487,14 @@ fn bad_configs_are_refused_with_the_key_named() {
         (
             "[fitness]\nfalls_only = true\nfall_weight = 2.0\n",
             "fitness.fall_weight",
+        ),
+        (
+            "[search]\nstrategy = \"ga\"\n[cmaes]\nfall_restart_generations = 20\n",
+            "cmaes.fall_restart_generations",
+        ),
+        (
+            "[cmaes]\nfall_restart_generations = -1\n",
+            "fall_restart_generations",
         ),
     ] {
         let p = tmp.path().join("bad.toml");
