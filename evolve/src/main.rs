@@ -62,7 +62,7 @@ struct Args {
     /// Override run.threads (0 = one per core). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
-    /// Skip the validation of the best genome at the end.
+    /// Skip the validation of the best genome at the end (with --resume too).
     #[arg(long)]
     no_validate: bool,
     /// No progress output; errors only.
@@ -250,7 +250,12 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
         (&evaluator, format!("{} threads", evaluator.threads()))
     };
     let dir = run.dir().to_path_buf();
-    let config = run.config().clone();
+    let mut config = run.config().clone();
+    // On --resume too: the check at the end does not change the run, so it can be skipped
+    // on a run that was started with it.
+    if args.no_validate {
+        config.validate.enabled = false;
+    }
 
     let stop = Arc::new(AtomicBool::new(false));
     {

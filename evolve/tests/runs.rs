@@ -468,6 +468,33 @@ fn the_fall_guard_starts_a_diving_search_again() {
 }
 
 #[test]
+fn no_validate_is_honoured_on_resume() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut config = tiny_walk(StrategyKind::Cmaes);
+    config.validate.enabled = true;
+    config.validate.seeds = 1;
+    config.validate.seconds = 0.5;
+    let ev = LocalEvaluator::new(Problem::from_config(&config), 1).unwrap();
+    for (name, flag) in [("skip", true), ("check", false)] {
+        let dir = tmp.path().join(name);
+        let mut run = Run::create(&dir, config.clone()).unwrap();
+        run.step(&ev).unwrap();
+        drop(run);
+        let mut cmd = evolve_bin();
+        cmd.arg("--resume").arg(&dir).arg("--quiet");
+        if flag {
+            cmd.arg("--no-validate");
+        }
+        let out = cmd.output().unwrap();
+        assert!(
+            out.status.code().is_some_and(|c| c == 0 || c == 3),
+            "{out:?}"
+        );
+        assert_eq!(dir.join("validation.json").exists(), !flag, "{name}");
+    }
+}
+
+#[test]
 fn bad_configs_are_refused_with_the_key_named() {
     let tmp = tempfile::tempdir().unwrap();
     for (text, key) in [
