@@ -132,10 +132,11 @@ pub struct CmaesConfig {
     /// mean the search had reached, with σ0 and the doubled population).
     pub restart_from: RestartFrom,
     /// The fall guard: when in this many generations in a row no episode lasted half its
-    /// length, the search has settled on a gait that tips over (a forward dive, which
-    /// walks a little before it falls and so beats standing), and it starts again from
-    /// the start, with the same population and fresh samples. 0: off. These restarts are
-    /// not IPOP's and do not count against `max_restarts`.
+    /// length, CMA-ES starts again from the start, with the same population and fresh
+    /// samples. Meant for a search settled on a gait that tips over (a forward dive, which
+    /// walks a little before it falls and so beats standing); it also fires in a healthy
+    /// search's early noise-free generations, where every genome may fall (evolve/README.md).
+    /// 0: off. These restarts are not IPOP's and do not count against `max_restarts`.
     pub fall_restart_generations: u64,
 }
 

@@ -340,8 +340,8 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
             rate,
             s.step_size
         ));
-        if s.started_again && !args.json {
-            // Said even with --quiet: it changes what the run's log shows from here on.
+        if s.started_again && human {
+            // --json says it in the generation's object (`started_again`).
             bar.suspend(|| {
                 eprintln!(
                     "evolve: generation {}: no episode lasted half its {} s in {} generations in \
