@@ -193,6 +193,13 @@ pub struct FitnessConfig {
     /// that falls halfway keeps half its distance). Needs `falls_only`, where an episode
     /// that ends early is a fall.
     pub fall_weight: f64,
+    /// Harder pushes: the force of every push in the search's noisy episodes and in the
+    /// final choice's is this many times the noise level's (1: as `noise` says; the
+    /// validation keeps `validate.noise` as it is). Gaits trained against harder pushes
+    /// than they are checked with keep a margin, and the choice tells a steady finalist
+    /// from a lucky one in fewer seeds: under paper noise most fast gaits stand in most
+    /// episodes, under 1.5 times its pushes the unsteady ones fall (evolve/README.md).
+    pub push_scale: f64,
 }
 
 /// `[select]`
@@ -292,6 +299,7 @@ impl Default for FitnessConfig {
             noisy_episode_s: 0.0,
             falls_only: false,
             fall_weight: 0.0,
+            push_scale: 1.0,
         }
     }
 }
@@ -484,6 +492,7 @@ impl Config {
                     .to_owned(),
             ));
         }
+        check_f64("fitness.push_scale", self.fitness.push_scale, 0.0, 10.0)?;
         check_int("select.finalists", self.select.finalists, 0, 1000)?;
         check_int("select.seeds", self.select.seeds, 1, 1000)?;
         check_f64("select.seconds", self.select.seconds, 0.1, 36_000.0)?;
@@ -607,6 +616,8 @@ falls_only = false           # true: the noisy generations' episodes end at a fa
                              # the path's edge (the noise-free ones keep the path's limits)
 fall_weight = 0.0            # a fallen episode's fitness x (1 - w * (1 - survived / length)),
                              # in the noisy generations; needs falls_only = true
+push_scale = 1.0             # the pushes' force in the search's and the final choice's noisy
+                             # episodes, times the noise level's (the validation's stay as set)
 
 [select]
 finalists = 8                # at the end, the run's 8 best distinct genomes, the best of each of

@@ -92,6 +92,8 @@ pub enum Problem {
         noise: Noise,
         /// Backlash of every servo, degrees.
         backlash_deg: f64,
+        /// Factor on the pushes' force (`fitness.push_scale`).
+        push_scale: f64,
     },
     /// −Σx².
     Sphere,
@@ -106,6 +108,7 @@ impl Problem {
             ProblemKind::Walk => Problem::Walk {
                 noise: c.fitness.noise,
                 backlash_deg: c.fitness.backlash_deg,
+                push_scale: c.fitness.push_scale,
             },
             ProblemKind::Sphere => Problem::Sphere,
             ProblemKind::Rosenbrock => Problem::Rosenbrock,
@@ -119,7 +122,8 @@ impl Problem {
             Problem::Walk {
                 noise,
                 backlash_deg,
-            } => return crate::walk::episode(job, *noise, *backlash_deg),
+                push_scale,
+            } => return crate::walk::episode(job, *noise, *backlash_deg, *push_scale),
             Problem::Sphere => -x.iter().map(|v| v * v).sum::<f64>(),
             Problem::Rosenbrock => -rosenbrock(&x),
         };

@@ -14,11 +14,20 @@ pub fn episode_config(noise: NoiseLevel, backlash_deg: f64, duration_s: f64) -> 
     cfg
 }
 
-/// The episode configuration of a job: [`episode_config`], without noise for a quiet
-/// job, and without the path's limits (only a fall ends it) for a falls-only one.
-pub fn job_config(job: &Job, noise: NoiseLevel, backlash_deg: f64) -> EpisodeConfig {
+/// The episode configuration of a job: [`episode_config`] with its pushes' force scaled
+/// by `push_scale` (`fitness.push_scale`), without noise for a quiet job, and without the
+/// path's limits (only a fall ends it) for a falls-only one.
+pub fn job_config(
+    job: &Job,
+    noise: NoiseLevel,
+    backlash_deg: f64,
+    push_scale: f64,
+) -> EpisodeConfig {
     let noise = if job.quiet { NoiseLevel::None } else { noise };
     let mut cfg = episode_config(noise, backlash_deg, job.episode_s);
+    let (lo, hi) = cfg.noise.push_force_n;
+    let k = push_scale as f32;
+    cfg.noise.push_force_n = (lo * k, hi * k);
     if job.falls_only {
         cfg.abort.max_lateral_m = f32::INFINITY;
         cfg.abort.max_heading_rad = f32::INFINITY;
@@ -29,7 +38,12 @@ pub fn job_config(job: &Job, noise: NoiseLevel, backlash_deg: f64) -> EpisodeCon
 /// Runs one walking episode: the paper's fitness, and the final heading for
 /// [`straightness`]. A genome the simulation refuses scores −∞ rather than failing the
 /// run; an invalid configuration is an error.
-pub fn episode(job: &Job, noise: NoiseLevel, backlash_deg: f64) -> Result<Outcome, EvalError> {
+pub fn episode(
+    job: &Job,
+    noise: NoiseLevel,
+    backlash_deg: f64,
+    push_scale: f64,
+) -> Result<Outcome, EvalError> {
     let genome = match Genome::for_layout(job.genes, &BIOLOID_19) {
         Ok(g) => g,
         Err(_) => {
@@ -42,7 +56,7 @@ pub fn episode(job: &Job, noise: NoiseLevel, backlash_deg: f64) -> Result<Outcom
             });
         }
     };
-    let cfg = job_config(job, noise, backlash_deg);
+    let cfg = job_config(job, noise, backlash_deg, push_scale);
     let m = run_episode(&genome, &cfg, job.seed).map_err(|e| EvalError::Backend(e.to_string()))?;
     Ok(Outcome {
         fitness: m.fitness,
@@ -114,7 +128,7 @@ mod tests {
         };
         let m = run_episode(&genome, &episode_config(NoiseLevel::Paper, 1.0, 4.0), 7).unwrap();
         assert!(m.heading_rad.abs() > 1e-4, "{}", m.heading_rad);
-        let o = episode(&job, NoiseLevel::Paper, 1.0).unwrap();
+        let o = episode(&job, NoiseLevel::Paper, 1.0, 1.0).unwrap();
         assert_eq!(o.fitness, m.fitness);
         assert_eq!(o.heading_rad, m.heading_rad);
     }
@@ -133,7 +147,7 @@ mod tests {
         let paper = run_episode(&genome, &episode_config(NoiseLevel::Paper, 1.0, 3.0), 7).unwrap();
         assert_ne!(none.fitness, paper.fitness);
         assert_eq!(
-            episode(&job, NoiseLevel::Paper, 1.0).unwrap().fitness,
+            episode(&job, NoiseLevel::Paper, 1.0, 1.0).unwrap().fitness,
             none.fitness
         );
         let noisy = Job {
@@ -141,7 +155,9 @@ mod tests {
             ..job
         };
         assert_eq!(
-            episode(&noisy, NoiseLevel::Paper, 1.0).unwrap().fitness,
+            episode(&noisy, NoiseLevel::Paper, 1.0, 1.0)
+                .unwrap()
+                .fitness,
             paper.fitness
         );
     }
@@ -156,7 +172,7 @@ mod tests {
             falls_only: false,
         };
         let limits = AbortThresholds::default();
-        let path = job_config(&job, NoiseLevel::Paper, 1.0);
+        let path = job_config(&job, NoiseLevel::Paper, 1.0, 1.0);
         assert_eq!(path.abort, limits);
         assert_eq!(path, episode_config(NoiseLevel::Paper, 1.0, 120.0));
         let falls = job_config(
@@ -166,6 +182,7 @@ mod tests {
             },
             NoiseLevel::Paper,
             1.0,
+            1.0,
         );
         assert_eq!(falls.abort.min_torso_height_m, limits.min_torso_height_m);
         assert_eq!(falls.abort.max_tilt_rad, limits.max_tilt_rad);
@@ -174,6 +191,48 @@ mod tests {
         // Nothing else changes: the same noise, servos and length.
         assert_eq!(falls.noise, path.noise);
         assert_eq!(falls.duration_s, path.duration_s);
+    }
+
+    #[test]
+    fn push_scale_scales_the_pushes_force_and_nothing_else() {
+        let job = Job {
+            genes: [0.0; controller::GENOME_LEN],
+            seed: 3,
+            episode_s: 50.0,
+            quiet: false,
+            falls_only: false,
+        };
+        let paper = job_config(&job, NoiseLevel::Paper, 1.0, 1.0);
+        assert_eq!(paper, episode_config(NoiseLevel::Paper, 1.0, 50.0));
+        let harder = job_config(&job, NoiseLevel::Paper, 1.0, 1.5);
+        assert_eq!(harder.noise.push_force_n, (0.75, 2.25));
+        let mut expected = paper.clone();
+        expected.noise.push_force_n = (0.75, 2.25);
+        assert_eq!(harder, expected);
+        // A quiet job has no pushes to scale.
+        let quiet = Job { quiet: true, ..job };
+        assert_eq!(
+            job_config(&quiet, NoiseLevel::Paper, 1.0, 1.5),
+            episode_config(NoiseLevel::None, 1.0, 50.0)
+        );
+    }
+
+    #[test]
+    fn harder_pushes_change_a_noisy_episode() {
+        let genome = Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+        let job = Job {
+            genes: *genome.genes(),
+            seed: 7,
+            episode_s: 4.0,
+            quiet: false,
+            falls_only: false,
+        };
+        let paper = episode(&job, NoiseLevel::Paper, 1.0, 1.0).unwrap();
+        let harder = episode(&job, NoiseLevel::Paper, 1.0, 2.0).unwrap();
+        assert_ne!(paper.distance_m, harder.distance_m);
+        // No pushes at all is the noise level without its pushes, not the paper's episode.
+        let unpushed = episode(&job, NoiseLevel::Paper, 1.0, 0.0).unwrap();
+        assert_ne!(unpushed.distance_m, paper.distance_m);
     }
 
     #[test]

@@ -523,6 +523,8 @@ fn bad_configs_are_refused_with_the_key_named() {
             "[cmaes]\nfall_restart_generations = -1\n",
             "fall_restart_generations",
         ),
+        ("[fitness]\npush_scale = nan\n", "fitness.push_scale"),
+        ("[fitness]\npush_scale = -0.5\n", "fitness.push_scale"),
     ] {
         let p = tmp.path().join("bad.toml");
         std::fs::write(&p, text).unwrap();
