@@ -25,9 +25,7 @@ pub fn job_config(
 ) -> EpisodeConfig {
     let noise = if job.quiet { NoiseLevel::None } else { noise };
     let mut cfg = episode_config(noise, backlash_deg, job.episode_s);
-    let (lo, hi) = cfg.noise.push_force_n;
-    let k = push_scale as f32;
-    cfg.noise.push_force_n = (lo * k, hi * k);
+    cfg.noise = cfg.noise.with_push_scale(push_scale as f32);
     if job.falls_only {
         cfg.abort.max_lateral_m = f32::INFINITY;
         cfg.abort.max_heading_rad = f32::INFINITY;

@@ -95,6 +95,17 @@ impl NoiseConfig {
             rough_floor: Some((0.002, 0.05)),
         }
     }
+
+    /// The same noise with every push's force multiplied by `k`; the pushes' timing and
+    /// every other setting stay, and `k = 1` leaves it bit for bit as it is. For a gait's
+    /// margin: `sim-harness validate --push-scale`, and `evolve`'s `fitness.push_scale`.
+    pub fn with_push_scale(self, k: f32) -> NoiseConfig {
+        let (lo, hi) = self.push_force_n;
+        NoiseConfig {
+            push_force_n: (lo * k, hi * k),
+            ..self
+        }
+    }
 }
 
 /// When an episode run stops early.
@@ -842,7 +853,26 @@ fn next_push(rng: &mut ChaCha8Rng, mean_s: f32, dt: f64, min_steps: u64) -> u64 
 
 #[cfg(test)]
 mod tests {
-    use super::{AbortReason, heading_of};
+    use super::{AbortReason, NoiseConfig, heading_of};
+
+    #[test]
+    fn push_scale_multiplies_the_pushes_force_only() {
+        let paper = NoiseConfig::paper();
+        assert_eq!(paper.with_push_scale(1.0), paper);
+        let harder = paper.with_push_scale(1.5);
+        assert_eq!(harder.push_force_n, (0.75, 2.25));
+        assert_eq!(
+            NoiseConfig {
+                push_force_n: paper.push_force_n,
+                ..harder
+            },
+            paper
+        );
+        assert_eq!(
+            NoiseConfig::none().with_push_scale(3.0),
+            NoiseConfig::none()
+        );
+    }
 
     #[test]
     fn an_abort_is_a_fall_or_a_path_loss_or_neither_never_both() {

@@ -155,11 +155,26 @@ struct SimArgs {
     /// direction, degrees (`inf`: never).
     #[arg(long, value_name = "DEG", default_value_t = AbortThresholds::default().max_heading_rad.to_degrees())]
     max_heading_deg: f32,
+    /// Multiply the force of every push of the noise by K, 0 to 10 (its timing unchanged),
+    /// e.g. 1.5 to see how much margin a gait keeps beyond the paper's pushes; evolve's
+    /// `fitness.push_scale`.
+    #[arg(long, value_name = "K", default_value_t = 1.0, value_parser = push_scale, allow_hyphen_values = true)]
+    push_scale: f32,
+}
+
+/// `--push-scale`: a finite factor in [0, 10].
+fn push_scale(text: &str) -> std::result::Result<f32, String> {
+    let k: f32 = text.parse().map_err(|e| format!("{e}"))?;
+    if !(k.is_finite() && (0.0..=10.0).contains(&k)) {
+        return Err(format!("must be a number in [0, 10], got {text}"));
+    }
+    Ok(k)
 }
 
 impl SimArgs {
     fn config(&self, seconds: f64, settle_s: f64) -> EpisodeConfig {
         let mut c = EpisodeConfig::with_noise(self.noise.into());
+        c.noise = c.noise.with_push_scale(self.push_scale);
         c.duration_s = seconds;
         c.settle_s = settle_s;
         c.sim.backlash_rad = self.backlash_deg.to_radians();

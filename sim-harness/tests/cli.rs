@@ -170,3 +170,49 @@ fn validate_gives_a_verdict_and_an_exit_code() {
     assert_eq!(bad.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&bad.stdout).contains("NOT ROBUST"));
 }
+
+#[test]
+fn push_scale_makes_the_pushes_harder_and_refuses_bad_factors() {
+    let run = |extra: &[&str]| {
+        let out = bin()
+            .args([
+                "run",
+                "--marching",
+                "--seconds",
+                "4",
+                "--seed",
+                "7",
+                "--noise",
+                "paper",
+                "--json",
+            ])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        (
+            v["distance_m"].as_f64().unwrap(),
+            v["heading_rad"].as_f64().unwrap(),
+        )
+    };
+    let paper = run(&[]);
+    assert_eq!(run(&["--push-scale", "1"]), paper);
+    assert_ne!(run(&["--push-scale", "3"]), paper);
+    for bad in ["nan", "-1", "11", "x"] {
+        let out = bin()
+            .args(["run", "--marching", "--seconds", "1", "--push-scale", bad])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{bad}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains("--push-scale"),
+            "{bad}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
