@@ -195,10 +195,11 @@ pub struct FitnessConfig {
     pub fall_weight: f64,
     /// Harder pushes: the force of every push in the search's noisy episodes and in the
     /// final choice's is this many times the noise level's (1: as `noise` says; the
-    /// validation keeps `validate.noise` as it is). Gaits trained against harder pushes
-    /// than they are checked with keep a margin, and the choice tells a steady finalist
-    /// from a lucky one in fewer seeds: under paper noise most fast gaits stand in most
-    /// episodes, under 1.5 times its pushes the unsteady ones fall (evolve/README.md).
+    /// validation keeps `validate.noise` as it is). Under paper noise most fast gaits
+    /// stand in most episodes, so the search rarely sees their falls; under 1.5 times its
+    /// pushes the unsteady ones fall. Measured on seed 5 (evolve/README.md): 1.5 made the
+    /// fast gaits steadier at the paper's pushes, though not steady on every seed; 2 was
+    /// too hard for the search.
     pub push_scale: f64,
 }
 
