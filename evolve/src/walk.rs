@@ -114,16 +114,22 @@ mod tests {
         assert_eq!(straightness(-0.5, 0.3, 1.0), -0.5);
     }
 
-    #[test]
-    fn an_episode_reports_the_final_heading() {
+    /// The committed walker and a noisy job of it, seed 7, `episode_s` long.
+    fn walker_job(episode_s: f64) -> (Genome, Job) {
         let genome = Genome::from_json(include_str!("../examples/walker.json")).unwrap();
         let job = Job {
             genes: *genome.genes(),
             seed: 7,
-            episode_s: 4.0,
+            episode_s,
             quiet: false,
             falls_only: false,
         };
+        (genome, job)
+    }
+
+    #[test]
+    fn an_episode_reports_the_final_heading() {
+        let (genome, job) = walker_job(4.0);
         let m = run_episode(&genome, &episode_config(NoiseLevel::Paper, 1.0, 4.0), 7).unwrap();
         assert!(m.heading_rad.abs() > 1e-4, "{}", m.heading_rad);
         let o = episode(&job, NoiseLevel::Paper, 1.0, 1.0).unwrap();
@@ -133,14 +139,8 @@ mod tests {
 
     #[test]
     fn a_quiet_job_runs_without_noise() {
-        let genome = Genome::from_json(include_str!("../examples/walker.json")).unwrap();
-        let job = Job {
-            genes: *genome.genes(),
-            seed: 7,
-            episode_s: 3.0,
-            quiet: true,
-            falls_only: false,
-        };
+        let (genome, job) = walker_job(3.0);
+        let job = Job { quiet: true, ..job };
         let none = run_episode(&genome, &episode_config(NoiseLevel::None, 1.0, 3.0), 7).unwrap();
         let paper = run_episode(&genome, &episode_config(NoiseLevel::Paper, 1.0, 3.0), 7).unwrap();
         assert_ne!(none.fitness, paper.fitness);
@@ -217,14 +217,7 @@ mod tests {
 
     #[test]
     fn harder_pushes_change_a_noisy_episode() {
-        let genome = Genome::from_json(include_str!("../examples/walker.json")).unwrap();
-        let job = Job {
-            genes: *genome.genes(),
-            seed: 7,
-            episode_s: 4.0,
-            quiet: false,
-            falls_only: false,
-        };
+        let (_, job) = walker_job(4.0);
         let paper = episode(&job, NoiseLevel::Paper, 1.0, 1.0).unwrap();
         let harder = episode(&job, NoiseLevel::Paper, 1.0, 2.0).unwrap();
         assert_ne!(paper.distance_m, harder.distance_m);
