@@ -201,6 +201,13 @@ pub struct FitnessConfig {
     /// fast gaits steadier at the paper's pushes, though not steady on every seed; 2 was
     /// too hard for the search.
     pub push_scale: f64,
+    /// A target speed, m/s (0: off). In the noisy generations an episode's fitness is at
+    /// most this speed times the seconds it lasted, `min(f, cap · survived)`: speed
+    /// beyond the cap earns nothing, so among gaits that reach it only lasting longer
+    /// (not falling, not leaving the path) ranks higher, which is the shape of the target
+    /// "120 s without a fall at ≥ v". Noise-free generations are not capped: they find
+    /// the gait.
+    pub speed_cap_mps: f64,
 }
 
 /// `[select]`
@@ -301,6 +308,7 @@ impl Default for FitnessConfig {
             falls_only: false,
             fall_weight: 0.0,
             push_scale: 1.0,
+            speed_cap_mps: 0.0,
         }
     }
 }
@@ -494,6 +502,12 @@ impl Config {
             ));
         }
         check_f64("fitness.push_scale", self.fitness.push_scale, 0.0, 10.0)?;
+        check_f64(
+            "fitness.speed_cap_mps",
+            self.fitness.speed_cap_mps,
+            0.0,
+            10.0,
+        )?;
         check_int("select.finalists", self.select.finalists, 0, 1000)?;
         check_int("select.seeds", self.select.seeds, 1, 1000)?;
         check_f64("select.seconds", self.select.seconds, 0.1, 36_000.0)?;
@@ -619,6 +633,8 @@ fall_weight = 0.0            # a fallen episode's fitness x (1 - w * (1 - surviv
                              # in the noisy generations; needs falls_only = true
 push_scale = 1.0             # the pushes' force in the search's and the final choice's noisy
                              # episodes, times the noise level's (the validation's stay as set)
+speed_cap_mps = 0.0          # noisy generations: an episode's fitness is at most this speed x
+                             # the seconds it lasted, so beyond it only lasting longer pays (0: off)
 
 [select]
 finalists = 8                # at the end, the run's 8 best distinct genomes, the best of each of

@@ -27,7 +27,7 @@ use crate::config::{Aggregate, Config, ConfigError};
 use crate::evaluator::{EvalError, Evaluator, Job, Outcome, derive_seed};
 use crate::search::Search;
 use crate::select::{Candidate, Selection, candidates, keep_in_hall, keep_recent, select};
-use crate::walk::{standing, straightness};
+use crate::walk::{speed_capped, standing, straightness};
 
 /// The checkpoint format version.
 pub const CHECKPOINT_VERSION: u32 = 1;
@@ -411,10 +411,15 @@ impl Run {
         } else {
             0.0
         };
+        let speed_cap = if quiet {
+            0.0
+        } else {
+            self.config.fitness.speed_cap_mps
+        };
         for chunk in outcomes.chunks(k) {
             let f = chunk.iter().map(|o| {
                 let f = straightness(o.fitness, o.heading_rad, heading_weight);
-                standing(f, o, episode_s, fall_weight)
+                speed_capped(standing(f, o, episode_s, fall_weight), o, speed_cap)
             });
             fitness.push(match self.config.fitness.aggregate {
                 Aggregate::Mean => f.sum::<f64>() / k as f64,

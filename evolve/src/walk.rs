@@ -99,6 +99,18 @@ pub fn standing(f: f64, o: &Outcome, seconds: f64, weight: f64) -> f64 {
     f * (1.0 - weight * lost)
 }
 
+/// The fitness `f` of an episode capped at `cap_mps` times the seconds it lasted
+/// (`fitness.speed_cap_mps`; 0: off): beyond the target speed only lasting longer pays. A
+/// gait faster than the cap that stands the whole episode scores `cap · seconds`, the
+/// most there is; one that falls at t scores at most `cap · t`. A negative fitness is left
+/// as it is.
+pub fn speed_capped(f: f64, o: &Outcome, cap_mps: f64) -> f64 {
+    if cap_mps <= 0.0 {
+        return f;
+    }
+    f.min(cap_mps * o.survived_s.max(0.0))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -260,5 +272,28 @@ mod tests {
         assert_eq!(standing(4.0, &o(25.0), 50.0, 0.0), 4.0);
         // Walking backwards and falling never scores better.
         assert_eq!(standing(-0.3, &o(10.0), 50.0, 1.0), -0.3);
+    }
+
+    #[test]
+    fn speed_cap_pays_for_lasting_not_for_speed_beyond_it() {
+        let o = |fitness, survived_s| Outcome {
+            fitness,
+            distance_m: fitness,
+            speed_mps: fitness / survived_s,
+            survived_s,
+            heading_rad: 0.0,
+        };
+        // Off: unchanged.
+        assert_eq!(speed_capped(10.0, &o(10.0, 50.0), 0.0), 10.0);
+        // 0.2 m/s for 50 s against a 0.16 cap: 8 m, the most a 50 s episode pays.
+        assert!((speed_capped(10.0, &o(10.0, 50.0), 0.16) - 8.0).abs() < 1e-12);
+        // Slower than the cap: unchanged.
+        assert_eq!(speed_capped(6.0, &o(6.0, 50.0), 0.16), 6.0);
+        // Fast, but fell at 40 s: 6.4 m, less than the slower gait that stood.
+        let fell = speed_capped(8.0, &o(8.0, 40.0), 0.16);
+        assert!((fell - 6.4).abs() < 1e-12);
+        assert!(fell < speed_capped(7.0, &o(7.0, 50.0), 0.16));
+        // Walking backwards is not made better.
+        assert_eq!(speed_capped(-0.3, &o(-0.3, 10.0), 0.16), -0.3);
     }
 }

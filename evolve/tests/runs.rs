@@ -366,6 +366,39 @@ fn falls_only_ends_the_noisy_episodes_at_a_fall_and_fall_weight_scales_them() {
     assert!(jobs.iter().all(|j| !j.falls_only));
 }
 
+#[test]
+fn speed_cap_limits_the_noisy_generations_fitness_to_the_cap_times_the_time_lasted() {
+    // Faller: every job walks 2 m; a generation's first genome lasts a quarter of its
+    // episodes. Generation 0 is noise-free, 1 noisy.
+    let run_with = |cap: f64| {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut config = tiny_walk(StrategyKind::Cmaes);
+        config.fitness.quiet_generations = 1;
+        config.fitness.speed_cap_mps = cap;
+        let ev = Faller::default();
+        let mut run = Run::create(&tmp.path().join("r"), config).unwrap();
+        let stats: Vec<(f64, f64)> = (0..2)
+            .map(|_| run.step(&ev).map(|s| (s.best, s.worst)).unwrap())
+            .collect();
+        (stats, ev.0.into_inner().unwrap())
+    };
+    let (plain, _) = run_with(0.0);
+    // 5 m/s: above the 2 m of a whole episode (0.5 to 1 s), below it for a quarter.
+    let (stats, jobs) = run_with(5.0);
+    let noisy_s = jobs.last().unwrap().episode_s;
+    assert!(
+        5.0 * noisy_s > 2.0 && 5.0 * noisy_s / 4.0 < 2.0,
+        "{noisy_s} s"
+    );
+    // Noise-free: not capped, the same as without the cap.
+    assert_eq!(stats[0], plain[0]);
+    // Noisy: the genome that stood keeps 2 m; the one that lasted a quarter is capped at
+    // 5 m/s times its seconds.
+    assert_eq!(stats[1].0, 2.0);
+    assert!((stats[1].1 - 5.0 * noisy_s / 4.0).abs() < 1e-9, "{stats:?}");
+    assert_eq!(plain[1], (2.0, 2.0));
+}
+
 /// Runs no episode: every episode tips over at a fifth of its length (a forward dive),
 /// except in generation `stands`, where one genome stands its whole episode. Generations
 /// are counted by calls, from `first`.
@@ -525,6 +558,8 @@ fn bad_configs_are_refused_with_the_key_named() {
         ),
         ("[fitness]\npush_scale = nan\n", "fitness.push_scale"),
         ("[fitness]\npush_scale = -0.5\n", "fitness.push_scale"),
+        ("[fitness]\nspeed_cap_mps = nan\n", "fitness.speed_cap_mps"),
+        ("[fitness]\nspeed_cap_mps = -0.1\n", "fitness.speed_cap_mps"),
     ] {
         let p = tmp.path().join("bad.toml");
         std::fs::write(&p, text).unwrap();
