@@ -6,6 +6,17 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_sim-harness"))
 }
 
+/// Runs the command and returns its output; a failure shows its stderr.
+fn succeed(cmd: &mut Command) -> std::process::Output {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 fn tmp(name: &str) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("sim-harness-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -14,15 +25,7 @@ fn tmp(name: &str) -> std::path::PathBuf {
 
 #[test]
 fn run_json_has_the_documented_fields() {
-    let out = bin()
-        .args(["run", "--standing", "--seconds", "0.5", "--json"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = succeed(bin().args(["run", "--standing", "--seconds", "0.5", "--json"]));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for k in [
         "fitness",
@@ -64,15 +67,10 @@ fn bad_genome_files_are_clear_errors_with_exit_code_2() {
 fn a_json_genome_file_runs() {
     let path = tmp("g.json");
     std::fs::write(&path, sim_harness::gaits::marching().to_json()).unwrap();
-    let out = bin()
-        .args(["run", "--seconds", "0.3", "--json", "--genome"])
-        .arg(&path)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeed(
+        bin()
+            .args(["run", "--seconds", "0.3", "--json", "--genome"])
+            .arg(&path),
     );
 }
 
@@ -80,39 +78,29 @@ fn a_json_genome_file_runs() {
 fn record_then_filmstrip_writes_a_png() {
     let rec = tmp("rec.json");
     let png = tmp("strip.png");
-    let out = bin()
-        .args([
-            "run",
-            "--marching",
-            "--seconds",
-            "1",
-            "--record-every",
-            "0.1",
-            "--record",
-        ])
-        .arg(&rec)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeed(
+        bin()
+            .args([
+                "run",
+                "--marching",
+                "--seconds",
+                "1",
+                "--record-every",
+                "0.1",
+                "--record",
+            ])
+            .arg(&rec),
     );
     let r = sim_harness::Recording::from_json(&std::fs::read_to_string(&rec).unwrap()).unwrap();
     // 1 s settle + 1 s run at 0.1 s, plus the first frame.
     assert_eq!(r.frames.len(), 21);
     assert_eq!(r.links.len(), 20);
-    let out = bin()
-        .args(["filmstrip", "--frames", "4", "--record"])
-        .arg(&rec)
-        .arg("--out")
-        .arg(&png)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeed(
+        bin()
+            .args(["filmstrip", "--frames", "4", "--record"])
+            .arg(&rec)
+            .arg("--out")
+            .arg(&png),
     );
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[1..4], b"PNG");
@@ -174,25 +162,20 @@ fn validate_gives_a_verdict_and_an_exit_code() {
 #[test]
 fn push_scale_makes_the_pushes_harder_and_refuses_bad_factors() {
     let run = |extra: &[&str]| {
-        let out = bin()
-            .args([
-                "run",
-                "--marching",
-                "--seconds",
-                "4",
-                "--seed",
-                "7",
-                "--noise",
-                "paper",
-                "--json",
-            ])
-            .args(extra)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        let out = succeed(
+            bin()
+                .args([
+                    "run",
+                    "--marching",
+                    "--seconds",
+                    "4",
+                    "--seed",
+                    "7",
+                    "--noise",
+                    "paper",
+                    "--json",
+                ])
+                .args(extra),
         );
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         (
