@@ -206,7 +206,8 @@ pub struct FitnessConfig {
     /// beyond the cap earns nothing, so among gaits that reach it only lasting longer
     /// (not falling, not leaving the path) ranks higher, which is the shape of the target
     /// "120 s without a fall at ≥ v". Noise-free generations are not capped: they find
-    /// the gait.
+    /// the gait. Measured on seed 5 with `push_scale = 1.5` and 0.17 m/s
+    /// (evolve/README.md): the gaits kept their 0.18 m/s and fell more often, so it is off.
     pub speed_cap_mps: f64,
 }
 
