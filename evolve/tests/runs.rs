@@ -332,20 +332,27 @@ impl Evaluator for Faller {
     }
 }
 
-/// Each generation's fitness figures (best, worst) and jobs, for a run of 1 noise-free
-/// generation and 1 noisy one with `falls_only` and `fall_weight` as given.
-fn falls_run(falls_only: bool, fall_weight: f64) -> (Vec<(f64, f64)>, Vec<Job>) {
+/// Each generation's fitness figures (best, worst) and jobs, for a [`Faller`] run of 1
+/// noise-free generation and 1 noisy one, with the fitness settings `set` makes.
+fn faller_run(set: impl FnOnce(&mut Config)) -> (Vec<(f64, f64)>, Vec<Job>) {
     let tmp = tempfile::tempdir().unwrap();
     let mut config = tiny_walk(StrategyKind::Cmaes);
     config.fitness.quiet_generations = 1;
-    config.fitness.falls_only = falls_only;
-    config.fitness.fall_weight = fall_weight;
+    set(&mut config);
     let ev = Faller::default();
     let mut run = Run::create(&tmp.path().join("r"), config).unwrap();
     let stats = (0..2)
         .map(|_| run.step(&ev).map(|s| (s.best, s.worst)).unwrap())
         .collect();
     (stats, ev.0.into_inner().unwrap())
+}
+
+/// [`faller_run`] with `falls_only` and `fall_weight` as given.
+fn falls_run(falls_only: bool, fall_weight: f64) -> (Vec<(f64, f64)>, Vec<Job>) {
+    faller_run(|c| {
+        c.fitness.falls_only = falls_only;
+        c.fitness.fall_weight = fall_weight;
+    })
 }
 
 #[test]
@@ -370,18 +377,7 @@ fn falls_only_ends_the_noisy_episodes_at_a_fall_and_fall_weight_scales_them() {
 fn speed_cap_limits_the_noisy_generations_fitness_to_the_cap_times_the_time_lasted() {
     // Faller: every job walks 2 m; a generation's first genome lasts a quarter of its
     // episodes. Generation 0 is noise-free, 1 noisy.
-    let run_with = |cap: f64| {
-        let tmp = tempfile::tempdir().unwrap();
-        let mut config = tiny_walk(StrategyKind::Cmaes);
-        config.fitness.quiet_generations = 1;
-        config.fitness.speed_cap_mps = cap;
-        let ev = Faller::default();
-        let mut run = Run::create(&tmp.path().join("r"), config).unwrap();
-        let stats: Vec<(f64, f64)> = (0..2)
-            .map(|_| run.step(&ev).map(|s| (s.best, s.worst)).unwrap())
-            .collect();
-        (stats, ev.0.into_inner().unwrap())
-    };
+    let run_with = |cap: f64| faller_run(|c| c.fitness.speed_cap_mps = cap);
     let (plain, _) = run_with(0.0);
     // 5 m/s: above the 2 m of a whole episode (0.5 to 1 s), below it for a quarter.
     let (stats, jobs) = run_with(5.0);
