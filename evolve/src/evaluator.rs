@@ -43,6 +43,11 @@ pub struct Outcome {
     /// Torso heading at the end against the walking direction, rad (0 for test functions).
     #[serde(default)]
     pub heading_rad: f64,
+    /// The episode ended in a fall (torso too low or tilted), or in a simulation gone
+    /// numerically unstable, which counts as one: not at the end of its time, nor at the
+    /// path's edge (false for test functions).
+    #[serde(default)]
+    pub fell: bool,
 }
 
 /// Why an evaluation failed as a whole (a bad genome is not an error: it scores badly).
@@ -133,6 +138,7 @@ impl Problem {
             speed_mps: 0.0,
             survived_s: job.episode_s,
             heading_rad: 0.0,
+            fell: false,
         })
     }
 }

@@ -46,8 +46,9 @@ pub const EXIT_WORKER_LOST: i32 = 4;
 /// Bytes of one [`Job`] on the wire: 34 genes (f32), seed (u64), episode length (f64),
 /// a flag byte (bit 0 noise-free, bit 1 falls only; other bits are refused).
 pub const JOB_BYTES: usize = GENOME_LEN * 4 + 8 + 8 + 1;
-/// Bytes of one [`Outcome`] on the wire: five f64.
-pub const OUTCOME_BYTES: usize = 5 * 8;
+/// Bytes of one [`Outcome`] on the wire: five f64 and a flag byte (bit 0 fell; other
+/// bits are refused).
+pub const OUTCOME_BYTES: usize = 5 * 8 + 1;
 /// Bytes of the header of a result message: the worker's thread count (u32).
 const RESULT_HEADER_BYTES: usize = 4;
 
@@ -152,6 +153,13 @@ pub enum WireError {
         /// The byte found.
         value: u8,
     },
+    /// An outcome's flag byte has bits other than [`FLAG_FELL`].
+    OutcomeFlag {
+        /// The outcome's index in the message.
+        outcome: usize,
+        /// The byte found.
+        value: u8,
+    },
 }
 
 impl fmt::Display for WireError {
@@ -170,6 +178,13 @@ impl fmt::Display for WireError {
                      noise-free, 0x02 falls only)"
                 )
             }
+            WireError::OutcomeFlag { outcome, value } => {
+                write!(
+                    f,
+                    "outcome {outcome}: flag byte {value:#04x} has unknown bits (known: 0x01 \
+                     fell)"
+                )
+            }
         }
     }
 }
@@ -180,6 +195,8 @@ impl std::error::Error for WireError {}
 pub const FLAG_QUIET: u8 = 0x01;
 /// Bit 1 of a job's flag byte: [`Job::falls_only`].
 pub const FLAG_FALLS_ONLY: u8 = 0x02;
+/// Bit 0 of an outcome's flag byte: [`Outcome::fell`].
+pub const FLAG_FELL: u8 = 0x01;
 
 /// The jobs as bytes: per job the genes, the seed and the episode length, little-endian,
 /// bit-exact (NaN payloads and −0 included), then a flag byte ([`FLAG_QUIET`],
@@ -235,8 +252,8 @@ pub fn decode_jobs(bytes: &[u8]) -> Result<Vec<Job>, WireError> {
         .collect()
 }
 
-/// The outcomes as bytes: fitness, distance, speed, survived time, heading; f64
-/// little-endian.
+/// The outcomes as bytes: fitness, distance, speed, survived time, heading, f64
+/// little-endian, then a flag byte ([`FLAG_FELL`]).
 pub fn encode_outcomes(outcomes: &[Outcome]) -> Vec<u8> {
     let mut out = Vec::with_capacity(outcomes.len() * OUTCOME_BYTES);
     for o in outcomes {
@@ -249,12 +266,13 @@ pub fn encode_outcomes(outcomes: &[Outcome]) -> Vec<u8> {
         ] {
             out.extend_from_slice(&v.to_bits().to_le_bytes());
         }
+        out.push(if o.fell { FLAG_FELL } else { 0 });
     }
     out
 }
 
 /// The outcomes [`encode_outcomes`] wrote; refused if the length is not a multiple of
-/// [`OUTCOME_BYTES`].
+/// [`OUTCOME_BYTES`] or a flag byte has unknown bits.
 pub fn decode_outcomes(bytes: &[u8]) -> Result<Vec<Outcome>, WireError> {
     let chunks = bytes.chunks_exact(OUTCOME_BYTES);
     if !chunks.remainder().is_empty() {
@@ -263,18 +281,27 @@ pub fn decode_outcomes(bytes: &[u8]) -> Result<Vec<Outcome>, WireError> {
             record: OUTCOME_BYTES,
         });
     }
-    Ok(chunks
-        .map(|c| {
-            let f = |i: usize| f64::from_bits(u64_le(&c[i * 8..i * 8 + 8]));
-            Outcome {
+    chunks
+        .enumerate()
+        .map(|(i, c)| {
+            let f = |k: usize| f64::from_bits(u64_le(&c[k * 8..k * 8 + 8]));
+            let flags = c[5 * 8];
+            if flags & !FLAG_FELL != 0 {
+                return Err(WireError::OutcomeFlag {
+                    outcome: i,
+                    value: flags,
+                });
+            }
+            Ok(Outcome {
                 fitness: f(0),
                 distance_m: f(1),
                 speed_mps: f(2),
                 survived_s: f(3),
                 heading_rad: f(4),
-            }
+                fell: flags & FLAG_FELL != 0,
+            })
         })
-        .collect())
+        .collect()
 }
 
 /// `b` must be 8 bytes long (all callers slice exactly 8).
@@ -904,6 +931,7 @@ mod tests {
             speed_mps: f64::from_bits(0x7ff8_0000_0000_0001),
             survived_s: 1e-300,
             heading_rad: -0.0,
+            fell: true,
         };
         let back = decode_outcomes(&encode_outcomes(&[o])).unwrap()[0];
         for (a, b) in [
@@ -915,6 +943,7 @@ mod tests {
         ] {
             assert_eq!(a.to_bits(), b.to_bits());
         }
+        assert!(back.fell);
     }
 
     #[test]
@@ -942,6 +971,20 @@ mod tests {
         );
         assert!(e.to_string().contains("0x83"), "{e}");
         assert!(decode_outcomes(&[0u8; OUTCOME_BYTES - 1]).is_err());
+        let mut outcomes = [0u8; 2 * OUTCOME_BYTES];
+        outcomes[OUTCOME_BYTES - 1] = FLAG_FELL;
+        let ok = decode_outcomes(&outcomes).unwrap();
+        assert_eq!((ok[0].fell, ok[1].fell), (true, false));
+        outcomes[2 * OUTCOME_BYTES - 1] = 0x02;
+        let e = decode_outcomes(&outcomes).unwrap_err();
+        assert_eq!(
+            e,
+            WireError::OutcomeFlag {
+                outcome: 1,
+                value: 0x02
+            }
+        );
+        assert!(e.to_string().contains("outcome 1"), "{e}");
         assert!(parse_result(1, &[1, 0]).is_err());
         assert!(parse_result(1, &[2, 0, 0, 0, 9]).is_err());
         assert_eq!(parse_result(1, &[2, 0, 0, 0]), Ok((2, vec![])));
@@ -989,15 +1032,20 @@ mod tests {
         }
 
         #[test]
-        fn outcomes_round_trip_bit_exact(v in proptest::array::uniform5(any::<u64>())) {
+        fn outcomes_round_trip_bit_exact(
+            v in proptest::array::uniform5(any::<u64>()),
+            fell in any::<bool>(),
+        ) {
             let o = Outcome {
                 fitness: f64::from_bits(v[0]),
                 distance_m: f64::from_bits(v[1]),
                 speed_mps: f64::from_bits(v[2]),
                 survived_s: f64::from_bits(v[3]),
                 heading_rad: f64::from_bits(v[4]),
+                fell,
             };
             let b = decode_outcomes(&encode_outcomes(&[o, o])).unwrap();
+            prop_assert_eq!(b[1].fell, fell);
             prop_assert_eq!(b.len(), 2);
             prop_assert_eq!(
                 [

@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::SelectConfig;
 use crate::evaluator::{EvalError, Evaluator, Job, Outcome, derive_seed};
 use crate::run::Best;
-use crate::walk::{fell, straightness};
+use crate::walk::straightness;
 use controller::GENOME_LEN;
 
 /// The stream tag of the selection seeds (validation uses `u64::MAX`).
@@ -221,9 +221,7 @@ pub fn select(
                     / n,
                 mean_speed_mps: mean(|x| x.speed_mps),
                 min_survived_s: o.iter().map(|x| x.survived_s).fold(f64::INFINITY, f64::min),
-                falls: cfg
-                    .falls_only
-                    .then(|| o.iter().filter(|x| fell(x, cfg.seconds)).count()),
+                falls: cfg.falls_only.then(|| o.iter().filter(|x| x.fell).count()),
                 source: c.source,
                 genes: c.genes.to_vec(),
                 run_fitness: c.run_fitness,
@@ -320,6 +318,7 @@ mod tests {
                     speed_mps: 0.0,
                     survived_s: j.episode_s,
                     heading_rad: f64::from(j.genes[1]),
+                    fell: false,
                 })
                 .collect())
         }
@@ -389,19 +388,21 @@ mod tests {
             Ok(jobs
                 .iter()
                 .map(|j| {
-                    let mut end = j.episode_s;
-                    if j.genes[2] > 0.0 {
-                        end = end.min(f64::from(j.genes[2]));
-                    }
-                    if !j.falls_only && j.genes[3] > 0.0 {
-                        end = end.min(f64::from(j.genes[3]));
-                    }
+                    let at = |g: f32| if g > 0.0 { f64::from(g) } else { f64::INFINITY };
+                    let fall = at(j.genes[2]);
+                    let path = if j.falls_only {
+                        f64::INFINITY
+                    } else {
+                        at(j.genes[3])
+                    };
+                    let end = j.episode_s.min(fall).min(path);
                     Outcome {
                         fitness: f64::from(j.genes[0]) * end / j.episode_s,
                         distance_m: 0.0,
                         speed_mps: 0.0,
                         survived_s: end,
                         heading_rad: 0.0,
+                        fell: fall < j.episode_s && fall <= path,
                     }
                 })
                 .collect())

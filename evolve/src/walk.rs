@@ -1,7 +1,7 @@
 //! The walking problem: one sim-harness episode per job.
 
 use controller::{BIOLOID_19, Genome};
-use sim_harness::{AbortThresholds, EpisodeConfig, NoiseLevel, run_episode};
+use sim_harness::{AbortReason, AbortThresholds, EpisodeConfig, Metrics, NoiseLevel, run_episode};
 
 use crate::evaluator::{EvalError, Job, Outcome};
 
@@ -51,18 +51,29 @@ pub fn episode(
                 speed_mps: 0.0,
                 survived_s: 0.0,
                 heading_rad: 0.0,
+                fell: false,
             });
         }
     };
     let cfg = job_config(job, noise, backlash_deg, push_scale);
     let m = run_episode(&genome, &cfg, job.seed).map_err(|e| EvalError::Backend(e.to_string()))?;
-    Ok(Outcome {
+    Ok(outcome(&m))
+}
+
+/// What evolve keeps of an episode's metrics. It fell if sim-harness aborted it for a
+/// fall ([`AbortReason::is_fall`]) or because the simulation went unstable (a genome
+/// that blows the physics up is no walker); leaving the path is not a fall.
+pub fn outcome(m: &Metrics) -> Outcome {
+    Outcome {
         fitness: m.fitness,
         distance_m: m.distance_m,
         speed_mps: m.speed_mps,
         survived_s: m.survived_s,
         heading_rad: m.heading_rad,
-    })
+        fell: m
+            .aborted
+            .is_some_and(|r| r.is_fall() || r == AbortReason::Unstable),
+    }
 }
 
 /// The fitness `f` of an episode that ended with the torso heading `heading_rad`, with
@@ -78,21 +89,13 @@ pub fn straightness(f: f64, heading_rad: f64, weight: f64) -> f64 {
     f * (1.0 - weight * (heading_rad.abs() / limit).min(1.0))
 }
 
-/// Whether an episode of `seconds` ended early: with the path's limits off
-/// (`Job::falls_only`), only a fall ends one, or a simulation gone numerically unstable,
-/// which counts as one here too. The simulation's last step may overshoot the length by
-/// a fraction of a step, never fall short of it by a millisecond.
-pub fn fell(o: &Outcome, seconds: f64) -> bool {
-    o.survived_s + 1e-3 < seconds
-}
-
 /// The fitness `f` of a falls-only episode of `seconds` with the fall weighted by
-/// `weight` (0 to 1): if it fell ([`fell`]), a positive fitness is scaled by
+/// `weight` (0 to 1): if it fell ([`Outcome::fell`]), a positive fitness is scaled by
 /// `1 − weight · (1 − survived / seconds)`, so that with weight 1 a gait that falls
 /// halfway keeps half its distance (a quarter of what standing would have walked). A
 /// negative fitness is left as it is, so that falling never improves it.
 pub fn standing(f: f64, o: &Outcome, seconds: f64, weight: f64) -> f64 {
-    if f <= 0.0 || weight == 0.0 || !fell(o, seconds) {
+    if f <= 0.0 || weight == 0.0 || !o.fell {
         return f;
     }
     let lost = 1.0 - (o.survived_s / seconds).clamp(0.0, 1.0);
@@ -239,18 +242,47 @@ mod tests {
     }
 
     #[test]
-    fn an_episode_that_overshoots_its_length_by_a_step_did_not_fall() {
-        let o = |survived_s| Outcome {
+    fn a_fall_or_an_unstable_simulation_is_a_fall_and_leaving_the_path_is_not() {
+        let m = |aborted| Metrics {
             fitness: 1.0,
-            distance_m: 1.0,
-            speed_mps: 0.0,
-            survived_s,
-            heading_rad: 0.0,
+            distance_m: 1.2,
+            speed_mps: 0.1,
+            survived_s: 12.0,
+            aborted,
+            sim_steps: 0,
+            wall_s: 0.0,
+            energy_j: 0.0,
+            mean_torque_nm: 0.0,
+            lateral_m: 0.3,
+            heading_rad: -0.2,
+            gear_impacts: 0,
         };
-        assert!(!fell(&o(120.0000062584877), 120.0));
-        assert!(!fell(&o(120.0), 120.0));
-        assert!(fell(&o(119.9), 120.0));
-        assert!(fell(&o(0.0), 120.0));
+        let fell = |a| outcome(&m(a)).fell;
+        assert!(fell(Some(AbortReason::TorsoLow)));
+        assert!(fell(Some(AbortReason::TorsoTilt)));
+        assert!(fell(Some(AbortReason::Unstable)));
+        assert!(!fell(Some(AbortReason::LateralDeviation)));
+        assert!(!fell(Some(AbortReason::HeadingDeviation)));
+        assert!(!fell(None));
+        let o = outcome(&m(None));
+        assert_eq!(
+            (
+                o.fitness,
+                o.distance_m,
+                o.speed_mps,
+                o.survived_s,
+                o.heading_rad
+            ),
+            (1.0, 1.2, 0.1, 12.0, -0.2)
+        );
+    }
+
+    #[test]
+    fn a_walker_that_stands_its_episode_did_not_fall() {
+        let (_, job) = walker_job(3.0);
+        let o = episode(&job, NoiseLevel::Paper, 1.0, 1.0).unwrap();
+        assert!(!o.fell, "{o:?}");
+        assert!(o.survived_s >= 3.0);
     }
 
     #[test]
@@ -261,6 +293,7 @@ mod tests {
             speed_mps: 0.0,
             survived_s,
             heading_rad: 0.0,
+            fell: survived_s < 50.0,
         };
         // Stood the 50 s (or overshot by a step): unchanged, whatever the weight.
         assert_eq!(standing(4.0, &o(50.0), 50.0, 1.0), 4.0);
@@ -282,6 +315,7 @@ mod tests {
             speed_mps: fitness / survived_s,
             survived_s,
             heading_rad: 0.0,
+            fell: survived_s < 50.0,
         };
         // Off: unchanged.
         assert_eq!(speed_capped(10.0, &o(10.0, 50.0), 0.0), 10.0);

@@ -235,6 +235,7 @@ impl Evaluator for Recorder {
                 speed_mps: 0.0,
                 survived_s: j.episode_s,
                 heading_rad: 0.0,
+                fell: false,
             })
             .collect())
     }
@@ -317,16 +318,20 @@ impl Evaluator for Faller {
         self.0.lock().unwrap().extend_from_slice(jobs);
         Ok(jobs
             .iter()
-            .map(|j| Outcome {
-                fitness: 2.0,
-                distance_m: 2.0,
-                speed_mps: 0.0,
-                survived_s: if j.genes == jobs[0].genes {
-                    j.episode_s / 4.0
-                } else {
-                    j.episode_s
-                },
-                heading_rad: 0.0,
+            .map(|j| {
+                let falls = j.genes == jobs[0].genes;
+                Outcome {
+                    fitness: 2.0,
+                    distance_m: 2.0,
+                    speed_mps: 0.0,
+                    survived_s: if falls {
+                        j.episode_s / 4.0
+                    } else {
+                        j.episode_s
+                    },
+                    heading_rad: 0.0,
+                    fell: falls,
+                }
             })
             .collect())
     }
@@ -420,16 +425,20 @@ impl Evaluator for Diver {
         Ok(jobs
             .iter()
             .enumerate()
-            .map(|(i, j)| Outcome {
-                fitness: 0.18 + 0.01 * f64::from(j.genes[4]),
-                distance_m: 0.18,
-                speed_mps: 0.0,
-                survived_s: if generation == self.stands && i == 1 {
-                    j.episode_s
-                } else {
-                    0.2 * j.episode_s
-                },
-                heading_rad: 0.0,
+            .map(|(i, j)| {
+                let stands = generation == self.stands && i == 1;
+                Outcome {
+                    fitness: 0.18 + 0.01 * f64::from(j.genes[4]),
+                    distance_m: 0.18,
+                    speed_mps: 0.0,
+                    survived_s: if stands {
+                        j.episode_s
+                    } else {
+                        0.2 * j.episode_s
+                    },
+                    heading_rad: 0.0,
+                    fell: !stands,
+                }
             })
             .collect())
     }
