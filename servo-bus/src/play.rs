@@ -32,8 +32,8 @@ use embedded_io::{Read, ReadReady, Write};
 
 use crate::bus::{Bus, Config, Error, ServoState};
 use crate::packet::Id;
-use crate::registers::{self, PositionTicks};
-use crate::startup::{self, GoalLimits, Profile, ProfileError, ServoInfo, StartupError};
+use crate::registers::PositionTicks;
+use crate::startup::{self, GoalLimits, Health, Profile, ProfileError, ServoInfo, StartupError};
 use crate::status::StatusError;
 use crate::time::{Clock, Instant};
 
@@ -129,14 +129,7 @@ impl Sleep for ThreadSleep {
     }
 }
 
-/// A monitored value out of the profile's range.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Reading {
-    /// Present Temperature, °C.
-    Temperature(u8),
-    /// Present Voltage, 0.1 V a unit.
-    Voltage(u8),
-}
+pub use crate::startup::Reading;
 
 /// Why the player stopped. Every reason ends in the safe stop.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -453,26 +446,12 @@ where
     }
 
     // 1. Check every servo before anything is written.
-    let mut servos = Vec::with_capacity(J);
-    let mut limits = Vec::with_capacity(J);
-    for (&id, joint) in ids.iter().zip(&layout.joints) {
-        let info = startup::check_servo(bus, id, profile)?;
-        let l = GoalLimits::from_radians(id, joint.min_rad, joint.max_rad)
-            .and_then(|l| l.within_angle_limits(info.cw_angle_limit, info.ccw_angle_limit))
-            .ok_or(StartupError::NoRange { id })?;
-        observe(Event::Checked(&info));
-        servos.push(info);
-        limits.push(l);
-    }
+    let ranges = core::array::from_fn(|k| (layout.joints[k].min_rad, layout.joints[k].max_rad));
+    let checked = startup::check_all(bus, &ids, &ranges, profile, &mut |info| {
+        observe(Event::Checked(info))
+    })?;
     // 2. Configure.
-    for info in &servos {
-        startup::configure_servo(bus, info, profile)?;
-    }
-    let config_now = *bus.config();
-    bus.set_config(Config {
-        return_delay: profile.return_delay(),
-        ..config_now
-    });
+    startup::configure_all(bus, &checked.servos, profile)?;
     observe(Event::Configured);
 
     let mut p = Player {
@@ -481,7 +460,7 @@ where
         stop,
         observe,
         ids,
-        limits: [limits[0]; J],
+        limits: checked.limits,
         goals: [PositionTicks::CENTER; J],
         profile: *profile,
         speedup: f64::from(config.speedup),
@@ -498,21 +477,12 @@ where
         gait_samples: 0,
         missed_reads: 0,
     };
-    for (dst, l) in p.limits.iter_mut().zip(&limits) {
-        *dst = *l;
-    }
     p.silent_after = p.wall(f64::from(config.silent_after_s));
     p.answered = [p.bus.clock_mut().now(); J];
 
-    let start: [f32; J] =
-        core::array::from_fn(|k| p.limits[k].clamp(servos[k].state.position).to_radians());
+    let start = checked.start_rad();
     let step0 = *controller.targets();
-    let distance = start
-        .iter()
-        .zip(&step0)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0f32, f32::max);
-    let ramp_s = (distance / profile.ramp_speed_rad_s).max(profile.min_ramp_s);
+    let ramp_s = profile.ramp_s(&start, &step0);
 
     let outcome = run_all(
         &mut p,
@@ -539,8 +509,8 @@ where
     })?;
     Ok(Report {
         reason,
-        servos,
-        limits,
+        servos: checked.servos.to_vec(),
+        limits: checked.limits.to_vec(),
         net_updates: run.net_updates,
         goal_writes: run.writes,
         samples: p.samples,
@@ -622,16 +592,8 @@ where
     };
     // 3. Hold where the servos stand, slowly, then torque on.
     let ramp = |e| (Phase::Ramp, e);
-    let slow = p.profile.ramp_moving_speed();
-    let speeds: [(Id, u16); J] = core::array::from_fn(|k| (p.ids[k], slow));
-    p.bus
-        .sync_write(&registers::MOVING_SPEED, &speeds)
-        .map_err(ramp)?;
-    let hold: [PositionTicks; J] = core::array::from_fn(|k| p.limits[k].goal(start[k]));
-    p.send(&hold).map_err(ramp)?;
-    for k in 0..J {
-        p.bus.set_torque(p.ids[k], true).map_err(ramp)?;
-    }
+    p.goals =
+        startup::hold_and_torque_on(p.bus, &p.ids, &p.limits, start, &p.profile).map_err(ramp)?;
     (p.observe)(Event::Ramp { seconds: ramp_s });
 
     // 4. Ramp to step 0, then settle on it.
@@ -642,7 +604,7 @@ where
     let limits = p.limits;
     let mut ramp_goals = |k: u64| -> [PositionTicks; J] {
         let f = ((k + 1) as f32 / ramp_slots as f32).min(1.0);
-        core::array::from_fn(|j| limits[j].goal(start[j] + (step0[j] - start[j]) * f))
+        startup::ramp_goals(&limits, start, step0, f)
     };
     let phase = p
         .drive(ramp_slots + settle_slots, period, None, &mut ramp_goals)
@@ -650,10 +612,7 @@ where
     if let Some(reason) = phase.stopped {
         return Ok((reason, empty));
     }
-    let speeds: [(Id, u16); J] = core::array::from_fn(|k| (p.ids[k], p.profile.moving_speed));
-    p.bus
-        .sync_write(&registers::MOVING_SPEED, &speeds)
-        .map_err(ramp)?;
+    startup::set_moving_speed(p.bus, &p.ids, p.profile.moving_speed).map_err(ramp)?;
 
     // 5. The gait: slot k is net update k / sub, j = k % sub interpolation steps on.
     (p.observe)(Event::Running {
@@ -862,46 +821,37 @@ where
         // A slowly decaying maximum: one slow read makes the next few wait for
         // a wider gap, without one hiccup blocking monitoring for good.
         self.read_cost = cost.max(self.read_cost.mul_f64(0.99));
-        match result {
-            Ok(state) => {
-                self.missed[k] = 0;
-                self.answered[k] = now;
-                self.samples += 1;
-                if now >= self.gait_origin {
-                    self.gait_samples += 1;
-                }
-                let wall_s =
-                    now.total_micros() as f64 / 1e6 - self.gait_origin.total_micros() as f64 / 1e6;
-                let sample = Sample {
-                    wall_s,
-                    robot_s: wall_s * self.speedup,
-                    id,
-                    goal: self.goals[k],
-                    state,
-                };
-                (self.observe)(Event::Sample(&sample));
-                if state.temperature.0 > self.profile.max_temperature_c {
-                    return Ok(Some(StopReason::OutOfRange {
-                        id,
-                        reading: Reading::Temperature(state.temperature.0),
-                    }));
-                }
-                if !self.profile.voltage_ok(state.voltage.0) {
-                    return Ok(Some(StopReason::OutOfRange {
-                        id,
-                        reading: Reading::Voltage(state.voltage.0),
-                    }));
-                }
+        match self.profile.judge(result)? {
+            Health::Well(state) => {
+                self.sample(k, now, state);
                 Ok(None)
             }
-            // A corrupted instruction is the line's fault, not the servo's.
-            Err(Error::Servo { error, .. }) if error == StatusError::CHECKSUM => {
-                self.note_miss(k, now)
+            Health::OutOfRange { state, reading } => {
+                self.sample(k, now, state);
+                Ok(Some(StopReason::OutOfRange { id, reading }))
             }
-            Err(Error::Servo { id, error }) => Ok(Some(StopReason::ServoError { id, error })),
-            Err(e) if e.is_transient() => self.note_miss(k, now),
-            Err(e) => Err(e),
+            Health::Error(error) => Ok(Some(StopReason::ServoError { id, error })),
+            Health::Missed => self.note_miss(k, now),
         }
+    }
+
+    /// Servo `k` answered at `now` with `state`: it is counted and observed.
+    fn sample(&mut self, k: usize, now: Instant, state: ServoState) {
+        self.missed[k] = 0;
+        self.answered[k] = now;
+        self.samples += 1;
+        if now >= self.gait_origin {
+            self.gait_samples += 1;
+        }
+        let wall_s = now.total_micros() as f64 / 1e6 - self.gait_origin.total_micros() as f64 / 1e6;
+        let sample = Sample {
+            wall_s,
+            robot_s: wall_s * self.speedup,
+            id: self.ids[k],
+            goal: self.goals[k],
+            state,
+        };
+        (self.observe)(Event::Sample(&sample));
     }
 
     fn note_miss(&mut self, k: usize, now: Instant) -> Result<Option<StopReason>, Error<T::Error>> {

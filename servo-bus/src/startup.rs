@@ -31,7 +31,7 @@ use core::time::Duration;
 
 use embedded_io::{Read, ReadReady, Write};
 
-use crate::bus::{Bus, Error, ServoState, StatusReturnLevel};
+use crate::bus::{Bus, Config, Error, ServoState, StatusReturnLevel};
 use crate::packet::Id;
 use crate::registers::{self, PositionTicks};
 use crate::status::StatusError;
@@ -176,6 +176,69 @@ impl Profile {
         let v = f32::from(raw) / 10.0;
         v >= self.min_voltage_v && v <= self.max_voltage_v
     }
+
+    /// How long the ramp from the pose `from` to the pose `to` (rad, joint by joint)
+    /// takes: the largest move at `ramp_speed_rad_s`, and at least `min_ramp_s`, s.
+    pub fn ramp_s(&self, from: &[f32], to: &[f32]) -> f32 {
+        let distance = from
+            .iter()
+            .zip(to)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        (distance / self.ramp_speed_rad_s).max(self.min_ramp_s)
+    }
+
+    /// What one monitoring read during a gait (the result of [`Bus::read_state`])
+    /// says about the servo. A transport failure, or an error that is neither the
+    /// servo's nor the line's, is returned as the error it is.
+    pub fn judge<E>(&self, read: Result<ServoState, Error<E>>) -> Result<Health, Error<E>> {
+        match read {
+            Ok(state) if state.temperature.0 > self.max_temperature_c => Ok(Health::OutOfRange {
+                state,
+                reading: Reading::Temperature(state.temperature.0),
+            }),
+            Ok(state) if !self.voltage_ok(state.voltage.0) => Ok(Health::OutOfRange {
+                state,
+                reading: Reading::Voltage(state.voltage.0),
+            }),
+            Ok(state) => Ok(Health::Well(state)),
+            // A Checksum bit alone: our instruction was damaged on the line.
+            Err(Error::Servo { error, .. }) if error == StatusError::CHECKSUM => Ok(Health::Missed),
+            Err(Error::Servo { error, .. }) => Ok(Health::Error(error)),
+            Err(e) if e.is_transient() => Ok(Health::Missed),
+            Err(e) => Err(e),
+        }
+    }
+}
+
+/// A monitored value out of the profile's range.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reading {
+    /// Present Temperature, °C.
+    Temperature(u8),
+    /// Present Voltage, 0.1 V a unit.
+    Voltage(u8),
+}
+
+/// What one monitoring read during a gait says about a servo ([`Profile::judge`]):
+/// the verdict `play` and the firmware both stop on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Health {
+    /// It answered, within the profile.
+    Well(ServoState),
+    /// It answered with a temperature or voltage outside the profile.
+    OutOfRange {
+        /// What it read.
+        state: ServoState,
+        /// The value out of range.
+        reading: Reading,
+    },
+    /// It reports error bits (Overload, Overheating, Input Voltage, …).
+    Error(StatusError),
+    /// No usable answer: a timeout, a damaged reply, or a Checksum error bit alone
+    /// (our instruction was damaged on the way, which is the line's fault). One miss
+    /// is no fault; several in a row mean the servo is gone.
+    Missed,
 }
 
 /// What [`check_servo`] found.
@@ -394,6 +457,133 @@ where
     Ok(())
 }
 
+/// The servos [`check_all`] found fit for a gait.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Checked<const J: usize> {
+    /// What each servo's check found.
+    pub servos: [ServoInfo; J],
+    /// Each servo's goal limits.
+    pub limits: [GoalLimits; J],
+}
+
+impl<const J: usize> Checked<J> {
+    /// Where each servo stood at its check, clamped into its goal limits, rad: where the
+    /// ramp starts.
+    pub fn start_rad(&self) -> [f32; J] {
+        core::array::from_fn(|k| {
+            self.limits[k]
+                .clamp(self.servos[k].state.position)
+                .to_radians()
+        })
+    }
+}
+
+/// Start-up step 1 for a whole layout: [`check_servo`] each of `ids` in turn, and its
+/// goal limits from its joint's range (`ranges[k]`, min and max rad, for `ids[k]`) cut
+/// to the servo's angle-limit registers. Nothing is written; the first servo that fails
+/// stops the check. `checked` sees each servo as it passes.
+pub fn check_all<T, C, const J: usize>(
+    bus: &mut Bus<T, C>,
+    ids: &[Id; J],
+    ranges: &[(f32, f32); J],
+    profile: &Profile,
+    checked: &mut dyn FnMut(&ServoInfo),
+) -> Result<Checked<J>, StartupError<T::Error>>
+where
+    T: Read + Write + ReadReady,
+    C: Clock,
+{
+    let mut servos = heapless::Vec::<ServoInfo, J>::new();
+    let mut limits = heapless::Vec::<GoalLimits, J>::new();
+    for (&id, &(min_rad, max_rad)) in ids.iter().zip(ranges) {
+        let info = check_servo(bus, id, profile)?;
+        let l = GoalLimits::from_radians(id, min_rad, max_rad)
+            .and_then(|l| l.within_angle_limits(info.cw_angle_limit, info.ccw_angle_limit))
+            .ok_or(StartupError::NoRange { id })?;
+        checked(&info);
+        // Both hold J by construction: one push per ID.
+        let _ = servos.push(info);
+        let _ = limits.push(l);
+    }
+    match (servos.into_array(), limits.into_array()) {
+        (Ok(servos), Ok(limits)) => Ok(Checked { servos, limits }),
+        _ => unreachable!("one servo and one limit per ID"),
+    }
+}
+
+/// Start-up step 2 for every servo: [`configure_servo`] each, then the bus is told the
+/// profile's return delay ([`Profile::return_delay`]).
+pub fn configure_all<T, C>(
+    bus: &mut Bus<T, C>,
+    servos: &[ServoInfo],
+    profile: &Profile,
+) -> Result<(), StartupError<T::Error>>
+where
+    T: Read + Write + ReadReady,
+    C: Clock,
+{
+    for info in servos {
+        configure_servo(bus, info, profile)?;
+    }
+    let config = *bus.config();
+    bus.set_config(Config {
+        return_delay: profile.return_delay(),
+        ..config
+    });
+    Ok(())
+}
+
+/// Start-up step 3, torque on where the servos stand: Moving Speed set to the slow
+/// ramp speed ([`Profile::ramp_moving_speed`]), each goal set to `start_rad` (within
+/// its limits), then torque enabled, servo by servo. An AX-12 with torque off does
+/// not move, so the ramp needs torque first; this order makes enabling it a
+/// non-event. Returns the goals sent.
+pub fn hold_and_torque_on<T, C, const J: usize>(
+    bus: &mut Bus<T, C>,
+    ids: &[Id; J],
+    limits: &[GoalLimits; J],
+    start_rad: &[f32; J],
+    profile: &Profile,
+) -> Result<[PositionTicks; J], Error<T::Error>>
+where
+    T: Read + Write + ReadReady,
+    C: Clock,
+{
+    set_moving_speed(bus, ids, profile.ramp_moving_speed())?;
+    let hold: [PositionTicks; J] = core::array::from_fn(|k| limits[k].goal(start_rad[k]));
+    let pairs: [(Id, PositionTicks); J] = core::array::from_fn(|k| (ids[k], hold[k]));
+    bus.sync_write_goal_positions(&pairs)?;
+    for &id in ids {
+        bus.set_torque(id, true)?;
+    }
+    Ok(hold)
+}
+
+/// Moving Speed (32) of every servo in `ids`, in one SYNC_WRITE.
+pub fn set_moving_speed<T, C, const J: usize>(
+    bus: &mut Bus<T, C>,
+    ids: &[Id; J],
+    speed: u16,
+) -> Result<(), Error<T::Error>>
+where
+    T: Read + Write + ReadReady,
+    C: Clock,
+{
+    let speeds: [(Id, u16); J] = core::array::from_fn(|k| (ids[k], speed));
+    bus.sync_write(&registers::MOVING_SPEED, &speeds)
+}
+
+/// The goals a fraction `f` (0 to 1) of the way along the ramp from the pose `from` to
+/// the pose `to` (rad), each within its limits ([`GoalLimits::goal`]).
+pub fn ramp_goals<const J: usize>(
+    limits: &[GoalLimits; J],
+    from: &[f32; J],
+    to: &[f32; J],
+    f: f32,
+) -> [PositionTicks; J] {
+    core::array::from_fn(|k| limits[k].goal(from[k] + (to[k] - from[k]) * f))
+}
+
 /// Torque off for `ids`: one broadcast, which reaches servos that cannot answer, then
 /// each servo on its own, so one that missed the broadcast gets a second try. Only a
 /// transport failure stops the per-servo writes early. The safe stop of `play` and of
@@ -474,7 +664,6 @@ impl GoalLimits {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bus::Config;
     use crate::time::StepClock;
     use crate::virtual_bus::{LinearPlant, VirtualBus};
 
@@ -566,6 +755,145 @@ mod tests {
                 celsius: 66
             })
         );
+    }
+
+    #[test]
+    fn a_whole_layout_is_checked_then_configured_and_torque_comes_on_where_it_stands() {
+        let mut bus = bus();
+        let p = Profile::default();
+        bus.transport_mut()
+            .servo_mut(2)
+            .unwrap()
+            .set(&registers::PRESENT_POSITION, 900);
+        let ids = [id(1), id(2), id(3)];
+        // Servo 2 stands beyond its joint's 0..1 rad: the ramp starts at the limit.
+        let ranges = [(-1.0, 1.0), (0.0, 1.0), (-2.0, 0.0)];
+        let mut seen = 0;
+        let c = check_all(&mut bus, &ids, &ranges, &p, &mut |info| {
+            assert_eq!(info.id, ids[seen]);
+            seen += 1;
+        })
+        .unwrap();
+        assert_eq!(seen, 3);
+        assert!(
+            bus.transport()
+                .tables()
+                .iter()
+                .all(|t| t.get(&registers::RETURN_DELAY_TIME) == 250)
+        );
+        assert_eq!(
+            c.limits[1],
+            GoalLimits::from_radians(id(2), 0.0, 1.0).unwrap()
+        );
+        let start = c.start_rad();
+        assert_eq!(start[0], 0.0);
+        assert_eq!(start[1], c.limits[1].max.to_radians());
+        configure_all(&mut bus, &c.servos, &p).unwrap();
+        assert_eq!(bus.config().return_delay, p.return_delay());
+        assert!(
+            bus.transport()
+                .tables()
+                .iter()
+                .all(|t| t.get(&registers::RETURN_DELAY_TIME) == 50)
+        );
+        let held = hold_and_torque_on(&mut bus, &ids, &c.limits, &start, &p).unwrap();
+        assert_eq!(
+            held,
+            [PositionTicks(512), c.limits[1].max, PositionTicks(512)]
+        );
+        for (t, goal) in bus.transport().tables().iter().zip(held) {
+            assert!(t.torque_enabled());
+            assert_eq!(t.get(&registers::GOAL_POSITION), goal.0);
+            assert_eq!(t.get(&registers::MOVING_SPEED), p.ramp_moving_speed());
+        }
+        set_moving_speed(&mut bus, &ids, 0).unwrap();
+        assert!(
+            bus.transport()
+                .tables()
+                .iter()
+                .all(|t| t.get(&registers::MOVING_SPEED) == 0)
+        );
+    }
+
+    #[test]
+    fn check_all_stops_at_the_first_servo_that_fails_or_has_no_range() {
+        let mut bus = bus();
+        let p = Profile::default();
+        let e = check_all(
+            &mut bus,
+            &[id(1), id(9)],
+            &[(-1.0, 1.0); 2],
+            &p,
+            &mut |_| {},
+        );
+        assert_eq!(e, Err(StartupError::Missing { id: id(9) }));
+        bus.transport_mut()
+            .servo_mut(2)
+            .unwrap()
+            .set(&registers::CW_ANGLE_LIMIT, 1000);
+        let e = check_all(&mut bus, &[id(2)], &[(-1.0, 1.0)], &p, &mut |_| {});
+        assert_eq!(e, Err(StartupError::NoRange { id: id(2) }));
+    }
+
+    #[test]
+    fn the_ramp_is_the_largest_move_at_the_ramp_speed_and_ends_on_its_pose() {
+        let p = Profile::default();
+        assert_eq!(p.ramp_s(&[0.0, 1.0], &[0.5, -1.0]), 4.0);
+        assert_eq!(p.ramp_s(&[0.0, 1.0], &[0.1, 1.0]), p.min_ramp_s);
+        let l = [GoalLimits::from_radians(id(1), -1.0, 1.0).unwrap(); 2];
+        let (from, to) = ([0.0, 0.5], [0.8, -3.0]);
+        assert_eq!(
+            ramp_goals(&l, &from, &to, 0.0),
+            [PositionTicks(512), l[0].goal(0.5)]
+        );
+        assert_eq!(ramp_goals(&l, &from, &to, 1.0), [l[0].goal(0.8), l[0].min]);
+        assert_eq!(ramp_goals(&l, &from, &to, 0.5)[0], l[0].goal(0.4));
+    }
+
+    #[test]
+    fn a_monitoring_read_is_judged_against_the_profile() {
+        type E = Error<core::convert::Infallible>;
+        let p = Profile::default();
+        let well = ServoState {
+            voltage: crate::registers::VoltageRaw(110),
+            temperature: crate::registers::TemperatureRaw(40),
+            ..ServoState::default()
+        };
+        let judge = |r: Result<ServoState, E>| p.judge(r);
+        assert_eq!(judge(Ok(well)), Ok(Health::Well(well)));
+        let hot = ServoState {
+            temperature: crate::registers::TemperatureRaw(66),
+            ..well
+        };
+        assert_eq!(
+            judge(Ok(hot)),
+            Ok(Health::OutOfRange {
+                state: hot,
+                reading: Reading::Temperature(66)
+            })
+        );
+        let flat = ServoState {
+            voltage: crate::registers::VoltageRaw(85),
+            ..well
+        };
+        assert_eq!(
+            judge(Ok(flat)),
+            Ok(Health::OutOfRange {
+                state: flat,
+                reading: Reading::Voltage(85)
+            })
+        );
+        let servo = |error| Err(Error::Servo { id: id(1), error });
+        assert_eq!(
+            judge(servo(StatusError::OVERLOAD)),
+            Ok(Health::Error(StatusError::OVERLOAD))
+        );
+        // Checksum alone is the line's fault; with another bit it is the servo's.
+        assert_eq!(judge(servo(StatusError::CHECKSUM)), Ok(Health::Missed));
+        let both = StatusError::CHECKSUM | StatusError::OVERHEATING;
+        assert_eq!(judge(servo(both)), Ok(Health::Error(both)));
+        let timeout = Err(Error::Timeout { id: id(1) });
+        assert_eq!(judge(timeout), Ok(Health::Missed));
     }
 
     #[test]

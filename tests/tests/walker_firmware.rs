@@ -31,6 +31,24 @@ const TORQUE_ENABLE: u8 = 24;
 /// Status error bit 5, Overload (AX-12A e-manual, status packet).
 const OVERLOAD: u8 = 1 << 5;
 
+/// A servo that goes wrong mid-gait: from the `after`th goal packet on (the ramp's
+/// included), servo `id` ...
+#[derive(Clone, Copy, Debug)]
+struct Fault {
+    id: u8,
+    after: usize,
+    kind: FaultKind,
+}
+
+#[derive(Clone, Copy, Debug)]
+enum FaultKind {
+    /// ... answers with the Overload error bit.
+    Overload,
+    /// ... reads 66 °C, above the profile's 65 °C and below the servo's own 70 °C
+    /// Temperature Limit, so no error bit: only the firmware's check can catch it.
+    Hot,
+}
+
 /// One packet the firmware sent that this test cares about.
 #[derive(Clone, Debug, PartialEq)]
 enum Sent {
@@ -77,12 +95,11 @@ fn checksum(bytes: &[u8]) -> u8 {
 }
 
 /// The servos' side of the bus: answers each instruction packet from `link` and
-/// records what it was sent, until the firmware hangs up. Servo `fault_id` starts
-/// reporting Overload after `fault_after` goal packets.
+/// records what it was sent, until the firmware hangs up, with the `fault` if any.
 fn serve(
     mut link: impl Read + Write,
     ids: &[u8],
-    fault: Option<(u8, usize)>,
+    fault: Option<Fault>,
     goal_packets: &AtomicU32,
 ) -> Vec<Sent> {
     let mut tables: Vec<[u8; 50]> = ids.iter().map(|&id| factory_table(id)).collect();
@@ -111,9 +128,18 @@ fn serve(
                 packet[packet.len() - 1],
                 "bad checksum from the firmware: {packet:02x?}"
             );
-            let faulty = fault.is_some_and(|(fid, after)| {
-                fid == id && goal_packets.load(Ordering::Relaxed) as usize >= after
-            });
+            let fault = fault
+                .filter(|f| f.id == id && goal_packets.load(Ordering::Relaxed) as usize >= f.after);
+            if let (
+                Some(Fault {
+                    kind: FaultKind::Hot,
+                    ..
+                }),
+                Some(k),
+            ) = (fault, index(id))
+            {
+                tables[k][43] = 66; // Present Temperature
+            }
             let mut reply: Option<Vec<u8>> = None;
             match instr {
                 PING => reply = Some(vec![]),
@@ -171,7 +197,8 @@ fn serve(
                 _ => {}
             }
             if let (Some(params), true) = (reply, id != BROADCAST && index(id).is_some()) {
-                let error = if faulty { OVERLOAD } else { 0 };
+                let overload = matches!(fault.map(|f| f.kind), Some(FaultKind::Overload));
+                let error = if overload { OVERLOAD } else { 0 };
                 let mut status = vec![0xFF, 0xFF, id, params.len() as u8 + 2, error];
                 status.extend_from_slice(&params);
                 status.push(checksum(&status[2..]));
@@ -251,7 +278,7 @@ fn build_firmware(features: &[&str]) -> PathBuf {
 }
 
 /// Runs `elf` in QEMU with UART0 on a Unix socket served by [`serve`].
-fn run_in_qemu(elf: &Path, fault: Option<(u8, usize)>, name: &str) -> (Output, Vec<Sent>) {
+fn run_in_qemu(elf: &Path, fault: Option<Fault>, name: &str) -> (Output, Vec<Sent>) {
     let dir = std::env::temp_dir().join(format!("walker-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let sock = dir.join("uart0.sock");
@@ -364,15 +391,21 @@ fn corrupt_embedded_genome_is_refused_before_the_bus_is_touched() {
     );
 }
 
-#[test]
-fn overload_on_a_servo_mid_gait_holds_then_torques_off() {
+/// Runs the firmware with `fault` (from the 30th goal packet on) and checks that it
+/// stops for `reason` within one sweep of the 19 servos, holds the last goals, then
+/// turns torque off.
+fn stops_safely_on(kind: FaultKind, reason: &str, name: &str) {
     let elf = build_firmware(&[]);
-    // Servo 5 reports Overload from the 30th goal packet (ramp included) on; it is
-    // read once per sweep of the 19 servos.
-    let (out, sent) = run_in_qemu(&elf, Some((5, 30)), "overload");
+    // Servo 5 is read once per sweep of the 19 servos.
+    let fault = Fault {
+        id: 5,
+        after: 30,
+        kind,
+    };
+    let (out, sent) = run_in_qemu(&elf, Some(fault), name);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}");
-    assert!(stdout.contains("ServoError"), "{stdout}");
+    assert!(stdout.contains(reason), "{stdout}");
     let goals: Vec<usize> = sent
         .iter()
         .enumerate()
@@ -395,6 +428,16 @@ fn overload_on_a_servo_mid_gait_holds_then_torques_off() {
         Some(&BROADCAST),
         "no torque off after the hold"
     );
+}
+
+#[test]
+fn overload_on_a_servo_mid_gait_holds_then_torques_off() {
+    stops_safely_on(FaultKind::Overload, "ServoError", "overload");
+}
+
+#[test]
+fn a_servo_hotter_than_the_profile_mid_gait_holds_then_torques_off() {
+    stops_safely_on(FaultKind::Hot, "OutOfRange", "hot");
 }
 
 /// A number field of a one-line JSON object, without a JSON parser (the integration

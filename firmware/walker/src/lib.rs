@@ -18,8 +18,9 @@
 //!    then one controller step per tick, at the genome's net rate, each a SYNC_WRITE
 //!    of Goal Position; between writes one servo is read (round robin) so a servo
 //!    error is seen within one sweep of the layout.
-//! 6. **Safe stop** on a servo error, a silent servo or the end of the run: the last
-//!    goals again, held for [`Settings::hold_s`], then torque off.
+//! 6. **Safe stop** on a servo error, a reading outside the profile (temperature,
+//!    voltage), a silent servo or the end of the run: the last goals again, held for
+//!    [`Settings::hold_s`], then torque off.
 //!
 //! Goals are [`GoalLimits::goal`] of the controller's targets, exactly as `play`
 //! computes them, so the wire carries the same ticks as the host player.
@@ -38,8 +39,8 @@ use core::fmt;
 
 use controller::{Controller, ControllerError, GenomeFile, GenomeFileError, JointLayout};
 use embedded_io::{Read, ReadReady, Write};
-use servo_bus::startup::{self, GoalLimits, Profile, ProfileError, StartupError};
-use servo_bus::{Bus, Clock, Config, Error, Id, PositionTicks, StatusError, registers};
+use servo_bus::startup::{self, GoalLimits, Health, Profile, ProfileError, Reading, StartupError};
+use servo_bus::{Bus, Clock, Error, Id, PositionTicks, StatusError};
 
 /// The board's timer that paces the controller.
 pub trait Ticker {
@@ -90,6 +91,13 @@ pub enum StopReason {
         id: Id,
         /// Its flags.
         error: StatusError,
+    },
+    /// A servo's temperature or voltage left the profile's range.
+    OutOfRange {
+        /// The servo.
+        id: Id,
+        /// What was read.
+        reading: Reading,
     },
     /// A servo missed [`Settings::max_missed_reads`] reads in a row.
     Silent {
@@ -217,50 +225,24 @@ where
     }
 
     // 2. Check every servo before anything is written.
-    let mut limits = [GoalLimits {
-        id: Id::BROADCAST,
-        min: PositionTicks::CENTER,
-        max: PositionTicks::CENTER,
-    }; J];
-    let mut start = [0.0f32; J];
-    let mut infos = [None; J];
-    for k in 0..J {
-        let id = ids[k];
-        let info = startup::check_servo(bus, id, &profile).map_err(WalkError::Startup)?;
-        let joint = &layout.joints[k];
-        let l = GoalLimits::from_radians(id, joint.min_rad, joint.max_rad)
-            .and_then(|l| l.within_angle_limits(info.cw_angle_limit, info.ccw_angle_limit))
-            .ok_or(WalkError::Startup(StartupError::NoRange { id }))?;
-        limits[k] = l;
-        start[k] = l.clamp(info.state.position).to_radians();
-        infos[k] = Some(info);
-    }
+    let ranges = core::array::from_fn(|k| (layout.joints[k].min_rad, layout.joints[k].max_rad));
+    let checked = startup::check_all(bus, &ids, &ranges, &profile, &mut |_| {})
+        .map_err(WalkError::Startup)?;
     observe(Event::Checked { servos: J });
     // 3. Configure.
-    for info in infos.iter().flatten() {
-        startup::configure_servo(bus, info, &profile).map_err(WalkError::Startup)?;
-    }
-    let config = *bus.config();
-    bus.set_config(Config {
-        return_delay: profile.return_delay(),
-        ..config
-    });
+    startup::configure_all(bus, &checked.servos, &profile).map_err(WalkError::Startup)?;
     observe(Event::Configured);
 
+    let start = checked.start_rad();
     let step0 = *controller.targets();
-    let distance = start
-        .iter()
-        .zip(&step0)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0f32, f32::max);
-    let ramp_s = (distance / profile.ramp_speed_rad_s).max(profile.min_ramp_s);
+    let ramp_s = profile.ramp_s(&start, &step0);
     let ramp_ticks = (ramp_s * net_rate_hz) as u32 + 1;
 
     let mut w = Walk {
         bus,
         ticker,
         ids,
-        limits,
+        limits: checked.limits,
         goals: [PositionTicks::CENTER; J],
         missed: [0; J],
         next_read: 0,
@@ -321,18 +303,11 @@ where
         observe: &mut dyn FnMut(Event),
     ) -> Result<(StopReason, u32), Failed<T::Error>> {
         let ramp = |e| (Phase::Ramp, e);
-        // 4. Hold where the servos stand, slowly, then torque on: an AX-12 with
-        // torque off does not move, so the first goal must be where it is.
-        let slow = self.settings.profile.ramp_moving_speed();
-        let speeds: [(Id, u16); J] = core::array::from_fn(|k| (self.ids[k], slow));
-        self.bus
-            .sync_write(&registers::MOVING_SPEED, &speeds)
-            .map_err(ramp)?;
-        let hold: [PositionTicks; J] = core::array::from_fn(|k| self.limits[k].goal(start[k]));
-        self.send(&hold).map_err(ramp)?;
-        for k in 0..J {
-            self.bus.set_torque(self.ids[k], true).map_err(ramp)?;
-        }
+        // 4. Hold where the servos stand, slowly, then torque on.
+        let profile = self.settings.profile;
+        self.goals =
+            startup::hold_and_torque_on(self.bus, &self.ids, &self.limits, start, &profile)
+                .map_err(ramp)?;
         observe(Event::Ramp { ticks: ramp_ticks });
         self.ticker.start(controller.net_rate_hz());
         let limits = self.limits;
@@ -341,8 +316,7 @@ where
         let settle_ticks = settle as u32 + u32::from((settle as u32 as f32) < settle);
         for k in 0..ramp_ticks + settle_ticks {
             let f = ((k + 1) as f32 / ramp_ticks as f32).min(1.0);
-            let goals =
-                core::array::from_fn(|j| limits[j].goal(start[j] + (step0[j] - start[j]) * f));
+            let goals = startup::ramp_goals(&limits, start, step0, f);
             if let Some(reason) = self.tick(&goals).map_err(ramp)? {
                 return Ok((reason, 0));
             }
@@ -354,11 +328,7 @@ where
         observe(Event::Running);
         let run = |e| (Phase::Run, e);
         self.wait();
-        let moving = self.settings.profile.moving_speed;
-        let speeds: [(Id, u16); J] = core::array::from_fn(|k| (self.ids[k], moving));
-        self.bus
-            .sync_write(&registers::MOVING_SPEED, &speeds)
-            .map_err(ramp)?;
+        startup::set_moving_speed(self.bus, &self.ids, profile.moving_speed).map_err(ramp)?;
         let goals = core::array::from_fn(|j| limits[j].goal(step0[j]));
         if let Some(reason) = self.write_and_monitor(&goals).map_err(run)? {
             return Ok((reason, 0));
@@ -403,29 +373,28 @@ where
         Ok(())
     }
 
-    /// One monitoring READ: error bits stop at once; a timeout or damaged reply
-    /// counts as a miss, and enough misses in a row stop too.
+    /// One monitoring READ, judged as `play` judges it ([`Profile::judge`]): error
+    /// bits or a reading outside the profile stop at once; a timeout or a damaged
+    /// reply counts as a miss, and enough misses in a row stop too.
     fn monitor_one(&mut self) -> Result<Option<StopReason>, Error<T::Error>> {
         let k = self.next_read;
         self.next_read = (k + 1) % J;
         let id = self.ids[k];
-        match self.bus.read_state(id) {
-            Ok(_) => {
-                self.missed[k] = 0;
-                Ok(None)
-            }
-            // A Checksum bit means our packet was damaged on the way: a miss, not a fault.
-            Err(Error::Servo { id, error }) if !error.contains(StatusError::CHECKSUM) => {
-                Ok(Some(StopReason::ServoError { id, error }))
-            }
-            Err(Error::Io(e)) => Err(Error::Io(e)),
-            Err(e) if e.is_transient() => {
+        let read = self.bus.read_state(id);
+        let health = self.settings.profile.judge(read)?;
+        if !matches!(health, Health::Missed) {
+            self.missed[k] = 0;
+        }
+        match health {
+            Health::Well(_) => Ok(None),
+            Health::OutOfRange { reading, .. } => Ok(Some(StopReason::OutOfRange { id, reading })),
+            Health::Error(error) => Ok(Some(StopReason::ServoError { id, error })),
+            Health::Missed => {
                 self.missed_reads = self.missed_reads.saturating_add(1);
                 self.missed[k] = self.missed[k].saturating_add(1);
                 let gone = self.missed[k] >= self.settings.max_missed_reads.max(1);
                 Ok(gone.then_some(StopReason::Silent { id }))
             }
-            Err(e) => Err(e),
         }
     }
 
