@@ -10,7 +10,8 @@ cd "$(dirname "$0")"
 quick=0
 [ "${1:-}" = "--quick" ] && quick=1
 
-step() { printf '\n==> %s\n' "$*"; }
+# Each step is stamped with the seconds since the start, so a slow step shows in the log.
+step() { printf '\n==> [%4ds] %s\n' "$SECONDS" "$*"; }
 
 step "set-up: Rust targets and Debian packages"
 # rust-toolchain.toml names the targets; add them explicitly too, since some rustup
