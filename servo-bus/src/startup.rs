@@ -551,12 +551,26 @@ where
 {
     set_moving_speed(bus, ids, profile.ramp_moving_speed())?;
     let hold: [PositionTicks; J] = core::array::from_fn(|k| limits[k].goal(start_rad[k]));
-    let pairs: [(Id, PositionTicks); J] = core::array::from_fn(|k| (ids[k], hold[k]));
-    bus.sync_write_goal_positions(&pairs)?;
+    send_goals(bus, ids, &hold)?;
     for &id in ids {
         bus.set_torque(id, true)?;
     }
     Ok(hold)
+}
+
+/// Goal Position (30) of every servo in `ids`, `goals[k]` for `ids[k]`, in one
+/// SYNC_WRITE.
+pub fn send_goals<T, C, const J: usize>(
+    bus: &mut Bus<T, C>,
+    ids: &[Id; J],
+    goals: &[PositionTicks; J],
+) -> Result<(), Error<T::Error>>
+where
+    T: Read + Write + ReadReady,
+    C: Clock,
+{
+    let pairs: [(Id, PositionTicks); J] = core::array::from_fn(|k| (ids[k], goals[k]));
+    bus.sync_write_goal_positions(&pairs)
 }
 
 /// Moving Speed (32) of every servo in `ids`, in one SYNC_WRITE.

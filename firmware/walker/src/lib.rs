@@ -367,8 +367,7 @@ where
     }
 
     fn send(&mut self, goals: &[PositionTicks; J]) -> Result<(), Error<T::Error>> {
-        let pairs: [(Id, PositionTicks); J] = core::array::from_fn(|k| (self.ids[k], goals[k]));
-        self.bus.sync_write_goal_positions(&pairs)?;
+        startup::send_goals(self.bus, &self.ids, goals)?;
         self.goals = *goals;
         Ok(())
     }
