@@ -1045,8 +1045,8 @@ mod tests {
                 fell,
             };
             let b = decode_outcomes(&encode_outcomes(&[o, o])).unwrap();
-            prop_assert_eq!(b[1].fell, fell);
             prop_assert_eq!(b.len(), 2);
+            prop_assert_eq!(b[1].fell, fell);
             prop_assert_eq!(
                 [
                     b[1].fitness,

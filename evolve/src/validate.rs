@@ -89,10 +89,11 @@ pub fn validate(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn metrics(aborted: Option<AbortReason>, survived_s: f64) -> Metrics {
+    /// Metrics of an episode that stopped for `aborted` after `survived_s`.
+    pub(crate) fn metrics(aborted: Option<AbortReason>, survived_s: f64) -> Metrics {
         Metrics {
             fitness: 1.0,
             distance_m: 1.0,

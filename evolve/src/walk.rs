@@ -244,18 +244,9 @@ mod tests {
     #[test]
     fn a_fall_or_an_unstable_simulation_is_a_fall_and_leaving_the_path_is_not() {
         let m = |aborted| Metrics {
-            fitness: 1.0,
             distance_m: 1.2,
-            speed_mps: 0.1,
-            survived_s: 12.0,
-            aborted,
-            sim_steps: 0,
-            wall_s: 0.0,
-            energy_j: 0.0,
-            mean_torque_nm: 0.0,
-            lateral_m: 0.3,
             heading_rad: -0.2,
-            gear_impacts: 0,
+            ..crate::validate::tests::metrics(aborted, 12.0)
         };
         let fell = |a| outcome(&m(a)).fell;
         assert!(fell(Some(AbortReason::TorsoLow)));
