@@ -128,16 +128,11 @@ fn serve(
                 packet[packet.len() - 1],
                 "bad checksum from the firmware: {packet:02x?}"
             );
+            // The fault of this servo, once its time has come.
             let fault = fault
-                .filter(|f| f.id == id && goal_packets.load(Ordering::Relaxed) as usize >= f.after);
-            if let (
-                Some(Fault {
-                    kind: FaultKind::Hot,
-                    ..
-                }),
-                Some(k),
-            ) = (fault, index(id))
-            {
+                .filter(|f| f.id == id && goal_packets.load(Ordering::Relaxed) as usize >= f.after)
+                .map(|f| f.kind);
+            if let (Some(FaultKind::Hot), Some(k)) = (fault, index(id)) {
                 tables[k][43] = 66; // Present Temperature
             }
             let mut reply: Option<Vec<u8>> = None;
@@ -197,8 +192,11 @@ fn serve(
                 _ => {}
             }
             if let (Some(params), true) = (reply, id != BROADCAST && index(id).is_some()) {
-                let overload = matches!(fault.map(|f| f.kind), Some(FaultKind::Overload));
-                let error = if overload { OVERLOAD } else { 0 };
+                let error = if matches!(fault, Some(FaultKind::Overload)) {
+                    OVERLOAD
+                } else {
+                    0
+                };
                 let mut status = vec![0xFF, 0xFF, id, params.len() as u8 + 2, error];
                 status.extend_from_slice(&params);
                 status.push(checksum(&status[2..]));
