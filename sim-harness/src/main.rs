@@ -10,8 +10,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use controller::Genome;
 use rand_core::SeedableRng;
 use sim_harness::{
-    AbortThresholds, Episode, EpisodeConfig, Metrics, NoiseLevel, Recording, all_survived,
-    filmstrip, run_episode, run_episode_recorded, run_episodes,
+    AbortThresholds, Episode, EpisodeConfig, Metrics, NoiseLevel, Recording, SimConfig,
+    all_survived, filmstrip, run_episode, run_episode_recorded, run_episodes,
 };
 
 /// The 19-DoF Bioloid of the paper in rapier3d, with an AX-12 servo model (compliance,
@@ -147,6 +147,11 @@ struct SimArgs {
     /// held over each step (an experiment; see the README).
     #[arg(long)]
     implicit_compliance: bool,
+    /// AX-12 Compliance Slope (registers 28, 29) of every servo: 2, 4, 8, 16, 32, 64 or 128
+    /// (other values 0-255 round down to one of them); smaller is stiffer. The robot must be
+    /// set up the same (`servo-bus play --compliance-slope`). `serve` takes it from the bus.
+    #[arg(long, value_name = "N", default_value_t = 32)]
+    compliance_slope: u8,
     /// Lost the path: abort when the feet centre is more than this far sideways from the
     /// start line, m (`inf`: never).
     #[arg(long, value_name = "M", default_value_t = AbortThresholds::default().max_lateral_m)]
@@ -182,6 +187,7 @@ impl SimArgs {
         c.sim.supply_v = self.voltage;
         c.sim.floor_friction = self.friction;
         c.sim.implicit_compliance = self.implicit_compliance;
+        c.sim.compliance_slope = self.compliance_slope;
         c.abort.max_lateral_m = self.max_lateral_m;
         c.abort.max_heading_rad = self.max_heading_deg.to_radians();
         c
@@ -559,6 +565,13 @@ fn cmd_serve(a: ServeArgs) -> Result<ExitCode> {
     use servo_bus::virtual_bus::VirtualBus;
     use sim_harness::serve::{ServeConfig, SimPlant};
 
+    if a.sim.compliance_slope != SimConfig::default().compliance_slope {
+        bail!(
+            "serve takes the compliance slope from the bus, as a servo does: \
+             give it to the player (`servo-bus play --compliance-slope {}`)",
+            a.sim.compliance_slope
+        );
+    }
     let cfg = a.sim.config(0.0, 0.0);
     let serve = ServeConfig {
         speedup: a.speedup,

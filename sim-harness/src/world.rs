@@ -75,6 +75,11 @@ pub struct SimConfig {
     /// instead of an explicit torque held over the step. Off by default: it did not improve
     /// the step convergence (README, "Speed and step size").
     pub implicit_compliance: bool,
+    /// CW and CCW Compliance Slope (registers 28, 29) written to every servo when the world
+    /// is built, as `servo-bus play --compliance-slope` and the firmware's profile write it
+    /// on the robot. Default 32, the factory value; the e-manual's 7 levels (2 … 128,
+    /// [`crate::servo::effective_slope`]), smaller is stiffer.
+    pub compliance_slope: u8,
 }
 
 impl Default for SimConfig {
@@ -92,6 +97,7 @@ impl Default for SimConfig {
             rough_floor: None,
             gravity_z: -9.81,
             implicit_compliance: false,
+            compliance_slope: 32,
         }
     }
 }
@@ -351,7 +357,15 @@ impl World {
                 spring: (0.0, 0.0),
             });
         }
-        let servos: Vec<Ax12> = params.iter().map(|p| Ax12::new(*p, 0.0)).collect();
+        let servos: Vec<Ax12> = params
+            .iter()
+            .map(|p| {
+                let mut s = Ax12::new(*p, 0.0);
+                s.registers.cw_compliance_slope = cfg.compliance_slope;
+                s.registers.ccw_compliance_slope = cfg.compliance_slope;
+                s
+            })
+            .collect();
 
         let params_int = IntegrationParameters {
             dt: cfg.dt_s,

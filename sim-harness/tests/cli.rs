@@ -199,3 +199,57 @@ fn push_scale_makes_the_pushes_harder_and_refuses_bad_factors() {
         );
     }
 }
+
+/// `--compliance-slope` reaches the servos: the committed walker, evolved at the factory
+/// slope 32, walks 20 s there (falls only, no noise) and tips over at 16. `serve` refuses
+/// it, naming the player's flag; a slope beyond the register's 0–255 is a usage error.
+#[test]
+fn compliance_slope_sets_the_servos_and_serve_leaves_it_to_the_bus() {
+    let walker = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../evolve/examples/walker.json"
+    );
+    let run = |slope: &str| {
+        let out = succeed(bin().args([
+            "run",
+            "--genome",
+            walker,
+            "--seconds",
+            "20",
+            "--max-lateral-m",
+            "inf",
+            "--max-heading-deg",
+            "inf",
+            "--compliance-slope",
+            slope,
+            "--json",
+        ]));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        v["aborted"].clone()
+    };
+    assert!(run("32").is_null());
+    assert_eq!(run("16"), "torso_tilt");
+    let link = tmp("never-made");
+    let out = bin()
+        .args(["serve", "--compliance-slope", "16", "--link"])
+        .arg(&link)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("servo-bus play --compliance-slope 16"),
+        "{err}"
+    );
+    assert!(!link.exists());
+    let out = bin()
+        .args(["run", "--standing", "--compliance-slope", "300"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--compliance-slope"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

@@ -232,3 +232,31 @@ fn goals_arrive_after_the_bus_latency() {
     assert!((i32::from(s.present_position_raw()) - i32::from(rad_to_raw(0.5))).abs() <= 2);
     assert!(s.present_speed_raw() & 0x3FF < 5);
 }
+
+/// `SimConfig::compliance_slope` sets every servo's slope when the world is built, and the
+/// holding stiffness follows it: under 0.75 N·m (about half the 1.5 N·m stall torque, so
+/// about half duty) the error is about the margin (1) plus half the effective slope.
+#[test]
+fn the_configured_compliance_slope_sets_the_holding_stiffness() {
+    let sag = |slope: u8| {
+        let c = SimConfig {
+            compliance_slope: slope,
+            ..cfg()
+        };
+        let mut w = rig_world(VERTICAL, Ax12Params::datasheet(12.0, 0.0), &c).unwrap();
+        let r = &w.servo(0).unwrap().registers;
+        assert_eq!(
+            (r.cw_compliance_slope, r.ccw_compliance_slope),
+            (slope, slope)
+        );
+        w.set_joint_load(0, -0.75);
+        run(&mut w, 1.0);
+        let (q, _) = w.joint_state(0);
+        512 - i32::from(rad_to_raw(q))
+    };
+    let (e16, e32, e64) = (sag(16), sag(32), sag(64));
+    eprintln!("under 0.75 N·m: error {e16} / {e32} / {e64} units at slope 16 / 32 / 64");
+    assert!((1 + 8 - 3..=1 + 8 + 3).contains(&e16), "{e16}");
+    assert!((1 + 16 - 4..=1 + 16 + 4).contains(&e32), "{e32}");
+    assert!((1 + 32 - 6..=1 + 32 + 6).contains(&e64), "{e64}");
+}
