@@ -158,6 +158,11 @@ pub struct FitnessConfig {
     pub noise: Noise,
     /// Gear backlash of every servo, degrees (the full dead band).
     pub backlash_deg: f64,
+    /// CW and CCW Compliance Slope (AX-12 registers 28, 29) of every servo, 0–255: the
+    /// e-manual's 7 levels 2, 4, 8, 16, 32, 64, 128 (smaller is stiffer); 32 is the
+    /// factory value. The robot must be set up the same way: `servo-bus play
+    /// --compliance-slope N`, or the firmware's `Profile::compliance_slope`.
+    pub compliance_slope: u8,
     /// Common random numbers: every genome of a generation meets the same noise seeds, so
     /// genomes are ranked against the same pushes and servo spreads. With `false`, each
     /// genome has seeds of its own.
@@ -292,6 +297,16 @@ impl Default for CmaesConfig {
     }
 }
 
+impl FitnessConfig {
+    /// The robot these settings describe.
+    pub fn robot(&self) -> crate::walk::Robot {
+        crate::walk::Robot {
+            backlash_deg: self.backlash_deg,
+            compliance_slope: self.compliance_slope,
+        }
+    }
+}
+
 impl Default for FitnessConfig {
     fn default() -> Self {
         FitnessConfig {
@@ -302,6 +317,7 @@ impl Default for FitnessConfig {
             episode_ramp_generations: 100,
             noise: Noise::Paper,
             backlash_deg: 1.0,
+            compliance_slope: 32,
             common_seeds: false,
             heading_weight: 0.0,
             quiet_generations: 0,
@@ -621,6 +637,8 @@ episode_end_s = 30.0         # episode length after the ramp
 episode_ramp_generations = 100
 noise = "paper"              # "none", "paper" or "strong"
 backlash_deg = 1.0           # gear backlash of every servo, degrees
+compliance_slope = 32        # AX-12 compliance slope of every servo (2, 4, 8, 16, 32, 64, 128;
+                             # smaller is stiffer); set the robot the same (play --compliance-slope)
 common_seeds = false         # true: all genomes of a generation meet the same noise seeds
 heading_weight = 0.0         # straight walking: fitness x (1 - w * |final heading| / 45 deg),
                              # grown in over episode_ramp_generations after the quiet ones
@@ -704,6 +722,14 @@ mod tests {
         );
         let e = Config::from_toml("[fitness]\nbacklash_deg = -1.0\n").unwrap_err();
         assert!(e.to_string().contains("fitness.backlash_deg"), "{e}");
+        let e = Config::from_toml("[fitness]\ncompliance_slope = 300\n").unwrap_err();
+        assert!(e.to_string().contains("compliance_slope"), "{e}");
+        let c = Config::from_toml("[fitness]\ncompliance_slope = 16\n").unwrap();
+        assert_eq!(c.fitness.robot().compliance_slope, 16);
+        assert_eq!(
+            Config::default().fitness.robot(),
+            crate::walk::Robot::default()
+        );
         let e = Config::from_toml("[search]\nstrategy = \"annealing\"\n").unwrap_err();
         assert!(e.to_string().contains("annealing"), "{e}");
         let e = Config::from_toml("[run]\nseed = \"one\"\n").unwrap_err();

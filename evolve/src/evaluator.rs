@@ -95,8 +95,8 @@ pub enum Problem {
     Walk {
         /// Environmental noise.
         noise: Noise,
-        /// Backlash of every servo, degrees.
-        backlash_deg: f64,
+        /// The robot's backlash and servo settings.
+        robot: crate::walk::Robot,
         /// Factor on the pushes' force (`fitness.push_scale`).
         push_scale: f64,
     },
@@ -112,7 +112,7 @@ impl Problem {
         match c.search.problem {
             ProblemKind::Walk => Problem::Walk {
                 noise: c.fitness.noise,
-                backlash_deg: c.fitness.backlash_deg,
+                robot: c.fitness.robot(),
                 push_scale: c.fitness.push_scale,
             },
             ProblemKind::Sphere => Problem::Sphere,
@@ -126,9 +126,9 @@ impl Problem {
         let value = match self {
             Problem::Walk {
                 noise,
-                backlash_deg,
+                robot,
                 push_scale,
-            } => return crate::walk::episode(job, *noise, *backlash_deg, *push_scale),
+            } => return crate::walk::episode(job, *noise, *robot, *push_scale),
             Problem::Sphere => -x.iter().map(|v| v * v).sum::<f64>(),
             Problem::Rosenbrock => -rosenbrock(&x),
         };

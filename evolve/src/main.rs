@@ -393,7 +393,7 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
         let v = validate(
             g,
             &config.validate,
-            config.fitness.backlash_deg,
+            config.fitness.robot(),
             config.run.seed,
             evaluator.pool(),
         )?;
@@ -475,6 +475,13 @@ fn report(
     }
     if let Some(v) = v {
         eprintln!("evolve: validation {}", v.summary());
+    }
+    let slope = run.config().fitness.compliance_slope;
+    if slope != evolve::walk::Robot::default().compliance_slope {
+        eprintln!(
+            "evolve: evolved for servos at compliance slope {slope}: \
+             set the robot the same (`servo-bus play --compliance-slope {slope}`)"
+        );
     }
     Ok(())
 }

@@ -8,7 +8,7 @@ use sim_harness::{AbortReason, Metrics, all_survived, run_episodes};
 
 use crate::config::ValidateConfig;
 use crate::evaluator::derive_seed;
-use crate::walk::episode_config;
+use crate::walk::{Robot, episode_config};
 
 /// The result of the check.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -66,12 +66,12 @@ pub fn validation_seeds(run_seed: u64, n: usize) -> Vec<u64> {
 pub fn validate(
     genome: &Genome,
     cfg: &ValidateConfig,
-    backlash_deg: f64,
+    robot: Robot,
     run_seed: u64,
     pool: &rayon::ThreadPool,
 ) -> Result<Validation, sim_harness::SimError> {
     let seeds = validation_seeds(run_seed, cfg.seeds);
-    let ep = episode_config(cfg.noise, backlash_deg, cfg.seconds);
+    let ep = episode_config(cfg.noise, robot, cfg.seconds);
     let episodes = pool.install(|| run_episodes(genome, &ep, &seeds, || ()))?;
     let passed = all_survived(&episodes);
     let n = episodes.len().max(1) as f64;

@@ -5,11 +5,33 @@ use sim_harness::{AbortReason, AbortThresholds, EpisodeConfig, Metrics, NoiseLev
 
 use crate::evaluator::{EvalError, Job, Outcome};
 
+/// The robot's settings a run chooses: what its servos' gears are like and how they are
+/// set up (`fitness.backlash_deg`, `fitness.compliance_slope`). The search, the final
+/// choice and the validation all simulate this robot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Robot {
+    /// Gear backlash of every servo, degrees (the full dead band).
+    pub backlash_deg: f64,
+    /// CW and CCW Compliance Slope written to every servo (registers 28, 29).
+    pub compliance_slope: u8,
+}
+
+impl Default for Robot {
+    /// 1° of backlash, the factory compliance slope (32).
+    fn default() -> Robot {
+        Robot {
+            backlash_deg: 1.0,
+            compliance_slope: 32,
+        }
+    }
+}
+
 /// The episode configuration evolve uses: sim-harness's defaults (full servo model) with
-/// the given noise, backlash and duration.
-pub fn episode_config(noise: NoiseLevel, backlash_deg: f64, duration_s: f64) -> EpisodeConfig {
+/// the given noise, robot and duration.
+pub fn episode_config(noise: NoiseLevel, robot: Robot, duration_s: f64) -> EpisodeConfig {
     let mut cfg = EpisodeConfig::with_noise(noise);
-    cfg.sim.backlash_rad = (backlash_deg as f32).to_radians();
+    cfg.sim.backlash_rad = (robot.backlash_deg as f32).to_radians();
+    cfg.sim.compliance_slope = robot.compliance_slope;
     cfg.duration_s = duration_s;
     cfg
 }
@@ -17,14 +39,9 @@ pub fn episode_config(noise: NoiseLevel, backlash_deg: f64, duration_s: f64) -> 
 /// The episode configuration of a job: [`episode_config`] with its pushes' force scaled
 /// by `push_scale` (`fitness.push_scale`), without noise for a quiet job, and without the
 /// path's limits (only a fall ends it) for a falls-only one.
-pub fn job_config(
-    job: &Job,
-    noise: NoiseLevel,
-    backlash_deg: f64,
-    push_scale: f64,
-) -> EpisodeConfig {
+pub fn job_config(job: &Job, noise: NoiseLevel, robot: Robot, push_scale: f64) -> EpisodeConfig {
     let noise = if job.quiet { NoiseLevel::None } else { noise };
-    let mut cfg = episode_config(noise, backlash_deg, job.episode_s);
+    let mut cfg = episode_config(noise, robot, job.episode_s);
     cfg.noise = cfg.noise.with_push_scale(push_scale as f32);
     if job.falls_only {
         cfg.abort.max_lateral_m = f32::INFINITY;
@@ -39,7 +56,7 @@ pub fn job_config(
 pub fn episode(
     job: &Job,
     noise: NoiseLevel,
-    backlash_deg: f64,
+    robot: Robot,
     push_scale: f64,
 ) -> Result<Outcome, EvalError> {
     let genome = match Genome::for_layout(job.genes, &BIOLOID_19) {
@@ -55,7 +72,7 @@ pub fn episode(
             });
         }
     };
-    let cfg = job_config(job, noise, backlash_deg, push_scale);
+    let cfg = job_config(job, noise, robot, push_scale);
     let m = run_episode(&genome, &cfg, job.seed).map_err(|e| EvalError::Backend(e.to_string()))?;
     Ok(outcome(&m))
 }
@@ -145,9 +162,14 @@ mod tests {
     #[test]
     fn an_episode_reports_the_final_heading() {
         let (genome, job) = walker_job(4.0);
-        let m = run_episode(&genome, &episode_config(NoiseLevel::Paper, 1.0, 4.0), 7).unwrap();
+        let m = run_episode(
+            &genome,
+            &episode_config(NoiseLevel::Paper, Robot::default(), 4.0),
+            7,
+        )
+        .unwrap();
         assert!(m.heading_rad.abs() > 1e-4, "{}", m.heading_rad);
-        let o = episode(&job, NoiseLevel::Paper, 1.0, 1.0).unwrap();
+        let o = episode(&job, NoiseLevel::Paper, Robot::default(), 1.0).unwrap();
         assert_eq!(o.fitness, m.fitness);
         assert_eq!(o.heading_rad, m.heading_rad);
     }
@@ -156,11 +178,23 @@ mod tests {
     fn a_quiet_job_runs_without_noise() {
         let (genome, job) = walker_job(3.0);
         let job = Job { quiet: true, ..job };
-        let none = run_episode(&genome, &episode_config(NoiseLevel::None, 1.0, 3.0), 7).unwrap();
-        let paper = run_episode(&genome, &episode_config(NoiseLevel::Paper, 1.0, 3.0), 7).unwrap();
+        let none = run_episode(
+            &genome,
+            &episode_config(NoiseLevel::None, Robot::default(), 3.0),
+            7,
+        )
+        .unwrap();
+        let paper = run_episode(
+            &genome,
+            &episode_config(NoiseLevel::Paper, Robot::default(), 3.0),
+            7,
+        )
+        .unwrap();
         assert_ne!(none.fitness, paper.fitness);
         assert_eq!(
-            episode(&job, NoiseLevel::Paper, 1.0, 1.0).unwrap().fitness,
+            episode(&job, NoiseLevel::Paper, Robot::default(), 1.0)
+                .unwrap()
+                .fitness,
             none.fitness
         );
         let noisy = Job {
@@ -168,7 +202,7 @@ mod tests {
             ..job
         };
         assert_eq!(
-            episode(&noisy, NoiseLevel::Paper, 1.0, 1.0)
+            episode(&noisy, NoiseLevel::Paper, Robot::default(), 1.0)
                 .unwrap()
                 .fitness,
             paper.fitness
@@ -185,16 +219,19 @@ mod tests {
             falls_only: false,
         };
         let limits = AbortThresholds::default();
-        let path = job_config(&job, NoiseLevel::Paper, 1.0, 1.0);
+        let path = job_config(&job, NoiseLevel::Paper, Robot::default(), 1.0);
         assert_eq!(path.abort, limits);
-        assert_eq!(path, episode_config(NoiseLevel::Paper, 1.0, 120.0));
+        assert_eq!(
+            path,
+            episode_config(NoiseLevel::Paper, Robot::default(), 120.0)
+        );
         let falls = job_config(
             &Job {
                 falls_only: true,
                 ..job
             },
             NoiseLevel::Paper,
-            1.0,
+            Robot::default(),
             1.0,
         );
         assert_eq!(falls.abort.min_torso_height_m, limits.min_torso_height_m);
@@ -215,9 +252,12 @@ mod tests {
             quiet: false,
             falls_only: false,
         };
-        let paper = job_config(&job, NoiseLevel::Paper, 1.0, 1.0);
-        assert_eq!(paper, episode_config(NoiseLevel::Paper, 1.0, 50.0));
-        let harder = job_config(&job, NoiseLevel::Paper, 1.0, 1.5);
+        let paper = job_config(&job, NoiseLevel::Paper, Robot::default(), 1.0);
+        assert_eq!(
+            paper,
+            episode_config(NoiseLevel::Paper, Robot::default(), 50.0)
+        );
+        let harder = job_config(&job, NoiseLevel::Paper, Robot::default(), 1.5);
         assert_eq!(harder.noise.push_force_n, (0.75, 2.25));
         let mut expected = paper.clone();
         expected.noise.push_force_n = (0.75, 2.25);
@@ -225,20 +265,46 @@ mod tests {
         // A quiet job has no pushes to scale.
         let quiet = Job { quiet: true, ..job };
         assert_eq!(
-            job_config(&quiet, NoiseLevel::Paper, 1.0, 1.5),
-            episode_config(NoiseLevel::None, 1.0, 50.0)
+            job_config(&quiet, NoiseLevel::Paper, Robot::default(), 1.5),
+            episode_config(NoiseLevel::None, Robot::default(), 50.0)
         );
     }
 
     #[test]
     fn harder_pushes_change_a_noisy_episode() {
         let (_, job) = walker_job(4.0);
-        let paper = episode(&job, NoiseLevel::Paper, 1.0, 1.0).unwrap();
-        let harder = episode(&job, NoiseLevel::Paper, 1.0, 2.0).unwrap();
+        let paper = episode(&job, NoiseLevel::Paper, Robot::default(), 1.0).unwrap();
+        let harder = episode(&job, NoiseLevel::Paper, Robot::default(), 2.0).unwrap();
         assert_ne!(paper.distance_m, harder.distance_m);
         // No pushes at all is the noise level without its pushes, not the paper's episode.
-        let unpushed = episode(&job, NoiseLevel::Paper, 1.0, 0.0).unwrap();
+        let unpushed = episode(&job, NoiseLevel::Paper, Robot::default(), 0.0).unwrap();
         assert_ne!(unpushed.distance_m, paper.distance_m);
+    }
+
+    /// The compliance slope reaches the servos: the committed walker, evolved at the
+    /// factory slope 32, walks a noise-free, falls-only 20 s there and tips over at 16.
+    #[test]
+    fn the_robots_compliance_slope_reaches_the_servos() {
+        let stiff = Robot {
+            compliance_slope: 16,
+            ..Robot::default()
+        };
+        assert_eq!(
+            episode_config(NoiseLevel::None, stiff, 20.0)
+                .sim
+                .compliance_slope,
+            16
+        );
+        let (_, job) = walker_job(20.0);
+        let quiet = Job {
+            quiet: true,
+            falls_only: true,
+            ..job
+        };
+        let factory = episode(&quiet, NoiseLevel::None, Robot::default(), 1.0).unwrap();
+        assert!(!factory.fell && factory.survived_s >= 20.0, "{factory:?}");
+        let o = episode(&quiet, NoiseLevel::None, stiff, 1.0).unwrap();
+        assert!(o.fell, "{o:?}");
     }
 
     #[test]
@@ -271,7 +337,7 @@ mod tests {
     #[test]
     fn a_walker_that_stands_its_episode_did_not_fall() {
         let (_, job) = walker_job(3.0);
-        let o = episode(&job, NoiseLevel::Paper, 1.0, 1.0).unwrap();
+        let o = episode(&job, NoiseLevel::Paper, Robot::default(), 1.0).unwrap();
         assert!(!o.fell, "{o:?}");
         assert!(o.survived_s >= 3.0);
     }
