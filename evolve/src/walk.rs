@@ -17,11 +17,11 @@ pub struct Robot {
 }
 
 impl Default for Robot {
-    /// 1° of backlash, the factory compliance slope (32).
+    /// sim-harness's defaults: 1° of backlash, the factory compliance slope (32).
     fn default() -> Robot {
         Robot {
-            backlash_deg: 1.0,
-            compliance_slope: 32,
+            backlash_deg: f64::from(sim_harness::world::DEFAULT_BACKLASH_DEG),
+            compliance_slope: sim_harness::SimConfig::default().compliance_slope,
         }
     }
 }
