@@ -123,6 +123,8 @@ pub enum RunError {
     },
     /// The directory already holds a run (use resume).
     Exists(PathBuf),
+    /// Another process is running in the directory (its lock is held).
+    Busy(PathBuf),
     /// The evaluator failed.
     Eval(EvalError),
 }
@@ -139,6 +141,11 @@ impl std::fmt::Display for RunError {
                 f,
                 "{} already holds a run; continue it with `evolve --resume {}` or choose another --name",
                 p.display(),
+                p.display()
+            ),
+            RunError::Busy(p) => write!(
+                f,
+                "{} is in use by another evolve process; let it finish or stop it (Ctrl-C) first",
                 p.display()
             ),
             RunError::Eval(e) => write!(f, "{e}"),
@@ -168,9 +175,30 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
     Ok(())
 }
 
+/// Takes the run directory's lock, the file `lock` in it: an exclusive advisory lock
+/// (`flock`), held while the [`Run`] lives. The system drops it when the process ends,
+/// however it ends, so a run killed with `kill -9` resumes without clean-up. Two
+/// processes stepping one run would both write its checkpoint.
+fn lock(dir: &Path) -> Result<std::fs::File, RunError> {
+    let path = dir.join("lock");
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(io(&path))?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => Err(RunError::Busy(dir.to_path_buf())),
+        Err(std::fs::TryLockError::Error(error)) => Err(RunError::Io { path, error }),
+    }
+}
+
 /// A run in its directory.
 pub struct Run {
     dir: PathBuf,
+    /// The directory's [`lock`], held until the run is dropped.
+    _lock: std::fs::File,
     config: Config,
     state: Checkpoint,
     started: Instant,
@@ -191,10 +219,16 @@ impl Run {
     /// checkpoint). Writes the resolved configuration.
     pub fn create(dir: &Path, config: Config) -> Result<Run, RunError> {
         config.validate().map_err(RunError::Config)?;
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        let lock = lock(dir)?;
+        Run::create_locked(dir, config, lock)
+    }
+
+    /// [`Run::create`] with the directory's lock taken.
+    fn create_locked(dir: &Path, config: Config, lock: std::fs::File) -> Result<Run, RunError> {
         if dir.join("checkpoint.json").exists() {
             return Err(RunError::Exists(dir.to_path_buf()));
         }
-        std::fs::create_dir_all(dir).map_err(io(dir))?;
         write_atomic(&dir.join("config.toml"), config.to_toml().as_bytes())?;
         write_atomic(&dir.join("log.csv"), log_csv(&[]).as_bytes())?;
         let state = Checkpoint {
@@ -211,6 +245,7 @@ impl Run {
         };
         Ok(Run {
             dir: dir.to_path_buf(),
+            _lock: lock,
             config,
             state,
             started: Instant::now(),
@@ -225,10 +260,11 @@ impl Run {
         let cfg_path = dir.join("config.toml");
         let text = std::fs::read_to_string(&cfg_path).map_err(io(&cfg_path))?;
         let config = Config::from_toml(&text).map_err(RunError::Config)?;
+        let lock = lock(dir)?;
         let ck_path = dir.join("checkpoint.json");
         if !ck_path.exists() {
             std::fs::remove_file(&cfg_path).map_err(io(&cfg_path))?;
-            return Run::create(dir, config);
+            return Run::create_locked(dir, config, lock);
         }
         let text = std::fs::read_to_string(&ck_path).map_err(io(&ck_path))?;
         let state: Checkpoint = serde_json::from_str(&text).map_err(|e| RunError::Checkpoint {
@@ -248,6 +284,7 @@ impl Run {
         let wall_before = state.history.last().map_or(0.0, |h| h.wall_s);
         Ok(Run {
             dir: dir.to_path_buf(),
+            _lock: lock,
             config,
             state,
             started: Instant::now(),

@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use evolve::config::{Config, StrategyKind};
 use evolve::evaluator::{EvalError, Evaluator, Job, LocalEvaluator, Outcome, Problem};
-use evolve::run::{Checkpoint, Run};
+use evolve::run::{Checkpoint, Run, RunError};
 
 /// A walking run small enough for a test: short episodes, few genomes.
 fn tiny_walk(strategy: StrategyKind) -> Config {
@@ -85,6 +85,30 @@ fn resume_after_a_stop_equals_an_uninterrupted_run() {
     );
     let log = std::fs::read_to_string(dir.join("log.csv")).unwrap();
     assert_eq!(log.lines().count(), 1 + 4, "{log}");
+}
+
+/// While a run is open its directory is locked: a second process (here a second open)
+/// is refused with `RunError::Busy`, before it reads or writes anything, rather than both
+/// writing one checkpoint. The lock goes with the run, and with its process however it
+/// ends (the kill -9 test below resumes).
+#[test]
+fn a_run_directory_in_use_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("r");
+    let config = tiny_walk(StrategyKind::Cmaes);
+    let run = Run::create(&dir, config.clone()).unwrap();
+    let e = Run::resume(&dir).err().unwrap();
+    assert!(matches!(e, RunError::Busy(_)), "{e}");
+    assert!(
+        e.to_string().contains("in use by another evolve process"),
+        "{e}"
+    );
+    assert!(matches!(
+        Run::create(&tmp.path().join("r"), config),
+        Err(RunError::Busy(_))
+    ));
+    drop(run);
+    assert_eq!(Run::resume(&dir).unwrap().state().generation, 0);
 }
 
 fn evolve_bin() -> Command {
