@@ -148,9 +148,10 @@ struct SimArgs {
     #[arg(long)]
     implicit_compliance: bool,
     /// AX-12 Compliance Slope (registers 28, 29) of every servo: 2, 4, 8, 16, 32, 64 or 128
-    /// (other values 0-255 round down to one of them); smaller is stiffer. The robot must be
-    /// set up the same (`servo-bus play --compliance-slope`). `serve` takes it from the bus.
-    #[arg(long, value_name = "N", default_value_t = 32)]
+    /// (another value 0-255 acts as the level at or below it, 0-3 as 2); smaller is stiffer.
+    /// The robot must be set up the same (`servo-bus play --compliance-slope`). `serve`
+    /// takes it from the bus.
+    #[arg(long, value_name = "N", default_value_t = SimConfig::default().compliance_slope)]
     compliance_slope: u8,
     /// Lost the path: abort when the feet centre is more than this far sideways from the
     /// start line, m (`inf`: never).

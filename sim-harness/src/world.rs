@@ -27,7 +27,7 @@ use std::collections::VecDeque;
 use rapier3d::prelude::*;
 
 use crate::model::{LinkGroup, RobotModel};
-use crate::servo::{Ax12, Ax12Params};
+use crate::servo::{Ax12, Ax12Params, Ax12Registers};
 
 /// Collision group of the floor.
 const FLOOR: Group = Group::GROUP_1;
@@ -97,7 +97,7 @@ impl Default for SimConfig {
             rough_floor: None,
             gravity_z: -9.81,
             implicit_compliance: false,
-            compliance_slope: 32,
+            compliance_slope: Ax12Registers::default().cw_compliance_slope,
         }
     }
 }
