@@ -246,6 +246,11 @@ pub struct ValidateConfig {
     pub seconds: f64,
     /// Noise level of the validation.
     pub noise: Noise,
+    /// The paper's criterion: an episode fails only when the robot falls, and runs on
+    /// past the path's edge (the summary says how far off the line each seed ended).
+    /// `false`: leaving the path (0.5 m sideways or 45° of heading) fails too, as in
+    /// `sim-harness validate` without `--max-lateral-m inf --max-heading-deg inf`.
+    pub falls_only: bool,
 }
 
 impl Default for RunConfig {
@@ -348,6 +353,7 @@ impl Default for ValidateConfig {
             seeds: 4,
             seconds: 120.0,
             noise: Noise::Paper,
+            falls_only: true,
         }
     }
 }
@@ -671,6 +677,8 @@ enabled = true               # robustness check of the best genome at the end
 seeds = 4                    # noise seeds
 seconds = 120.0              # per seed; the paper's criterion is 120 s without falling
 noise = "paper"
+falls_only = true            # only a fall fails a seed (the paper's criterion); the episodes run on
+                             # past the path's edge (false: leaving the path fails too)
 "#;
 
 #[cfg(test)]
@@ -764,7 +772,7 @@ mod tests {
     }
 
     #[test]
-    fn the_fast_walker_example_differs_from_the_default_in_its_three_keys() {
+    fn the_fast_walker_examples_differ_from_the_default_in_their_keys() {
         let c = Config::from_toml(include_str!("../examples/fast-walker.toml")).unwrap();
         let mut d = Config::default();
         assert_ne!(c, d);
@@ -772,6 +780,12 @@ mod tests {
         d.fitness.quiet_generations = 400;
         d.fitness.noisy_episode_s = 50.0;
         assert_eq!(c, d);
+        // fast-walker-5.toml: the same with run seed 5 and 1.5 times the pushes.
+        let five = Config::from_toml(include_str!("../examples/fast-walker-5.toml")).unwrap();
+        assert_ne!(five, c);
+        d.run.seed = 5;
+        d.fitness.push_scale = 1.5;
+        assert_eq!(five, d);
     }
 
     #[test]

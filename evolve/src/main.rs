@@ -386,8 +386,15 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
     {
         if human {
             eprintln!(
-                "evolve: validating the best genome: {} seeds x {} s, noise {:?}",
-                config.validate.seeds, config.validate.seconds, config.validate.noise
+                "evolve: validating the best genome: {} seeds x {} s, noise {:?}, {}",
+                config.validate.seeds,
+                config.validate.seconds,
+                config.validate.noise,
+                if config.validate.falls_only {
+                    "a fall fails a seed"
+                } else {
+                    "a fall or leaving the path fails a seed"
+                }
             );
         }
         let v = validate(
@@ -439,6 +446,7 @@ fn report(
             }),
             "validation": v.map(|v| serde_json::json!({
                 "passed": v.passed,
+                "falls_only": v.falls_only,
                 "seconds": v.seconds,
                 "seeds": v.seeds.len(),
                 "mean_speed_mps": v.mean_speed_mps,

@@ -1,20 +1,26 @@
 //! The robustness check of the best genome at the end of a run: N noise seeds ×
 //! 120 s (the paper's criterion: 120 s without falling), through sim-harness's own
-//! check ([`sim_harness::run_episodes`]).
+//! check ([`sim_harness::run_episodes`]). With `validate.falls_only` (the default) only
+//! a fall fails a seed: the episodes run on past the path's edge, and the summary says
+//! how far off the line they ended.
 
 use controller::Genome;
 use serde::{Deserialize, Serialize};
-use sim_harness::{AbortReason, Metrics, all_survived, run_episodes};
+use sim_harness::{AbortReason, EpisodeConfig, Metrics, all_survived, run_episodes};
 
 use crate::config::ValidateConfig;
 use crate::evaluator::derive_seed;
-use crate::walk::{Robot, episode_config};
+use crate::walk::{Robot, episode_config, without_path_limits};
 
 /// The result of the check.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct Validation {
     /// True when every seed survived the whole duration.
     pub passed: bool,
+    /// Only a fall ended an episode (`validate.falls_only`); `false` in files written
+    /// before the key existed, when leaving the path ended one too.
+    #[serde(default)]
+    pub falls_only: bool,
     /// Seconds per seed.
     pub seconds: f64,
     /// The seeds used.
@@ -35,14 +41,29 @@ impl Validation {
             self.episodes.iter().filter(|m| f(m.aborted)).count()
         };
         let unstable = count(|a| a == Some(AbortReason::Unstable));
+        let path = if self.falls_only {
+            // No episode ended at the path's edge; say where they ended instead.
+            let lateral = self.episodes.iter().map(|m| m.lateral_m.abs());
+            let turned = self.episodes.iter().map(|m| m.heading_rad.abs());
+            format!(
+                "only falls counted; they ended {:.2}-{:.2} m off the line, turned by up to {:.0}°",
+                lateral.clone().fold(f64::INFINITY, f64::min),
+                lateral.fold(0.0, f64::max),
+                turned.fold(0.0, f64::max).to_degrees()
+            )
+        } else {
+            format!(
+                "{} left the path",
+                count(|a| a.is_some_and(AbortReason::is_path_loss))
+            )
+        };
         format!(
-            "{}: {} of {} seeds walked the {} s ({} fell, {} left the path{}); mean speed {:.3} m/s, shortest distance {:.2} m",
+            "{}: {} of {} seeds walked the {} s ({} fell, {path}{}); mean speed {:.3} m/s, shortest distance {:.2} m",
             if self.passed { "PASSED" } else { "FAILED" },
             count(|a| a.is_none()),
             self.episodes.len(),
             self.seconds,
             count(|a| a.is_some_and(AbortReason::is_fall)),
-            count(|a| a.is_some_and(AbortReason::is_path_loss)),
             if unstable > 0 {
                 format!(", {unstable} went numerically unstable")
             } else {
@@ -62,6 +83,16 @@ pub fn validation_seeds(run_seed: u64, n: usize) -> Vec<u64> {
         .collect()
 }
 
+/// The episodes of the check: `validate.noise` and `validate.seconds` on `robot`, without
+/// the path's limits when `validate.falls_only`.
+pub fn validation_config(cfg: &ValidateConfig, robot: Robot) -> EpisodeConfig {
+    let mut ep = episode_config(cfg.noise, robot, cfg.seconds);
+    if cfg.falls_only {
+        without_path_limits(&mut ep);
+    }
+    ep
+}
+
 /// Runs the check on `pool`'s threads.
 pub fn validate(
     genome: &Genome,
@@ -71,12 +102,13 @@ pub fn validate(
     pool: &rayon::ThreadPool,
 ) -> Result<Validation, sim_harness::SimError> {
     let seeds = validation_seeds(run_seed, cfg.seeds);
-    let ep = episode_config(cfg.noise, robot, cfg.seconds);
+    let ep = validation_config(cfg, robot);
     let episodes = pool.install(|| run_episodes(genome, &ep, &seeds, || ()))?;
     let passed = all_survived(&episodes);
     let n = episodes.len().max(1) as f64;
     Ok(Validation {
         passed,
+        falls_only: cfg.falls_only,
         seconds: cfg.seconds,
         mean_speed_mps: episodes.iter().map(|m| m.speed_mps).sum::<f64>() / n,
         min_distance_m: episodes
@@ -91,6 +123,7 @@ pub fn validate(
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use sim_harness::NoiseConfig;
 
     /// Metrics of an episode that stopped for `aborted` after `survived_s`.
     pub(crate) fn metrics(aborted: Option<AbortReason>, survived_s: f64) -> Metrics {
@@ -111,9 +144,36 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn falls_only_lifts_the_path_limits_and_nothing_else() {
+        let robot = Robot::default();
+        let strict = ValidateConfig {
+            falls_only: false,
+            ..ValidateConfig::default()
+        };
+        let paper = validation_config(&strict, robot);
+        assert_eq!(paper.abort.max_lateral_m, 0.5);
+        assert_eq!(paper.abort.max_heading_rad, 45f32.to_radians());
+        assert_eq!(paper.duration_s, 120.0);
+        let loose = validation_config(&ValidateConfig::default(), robot);
+        assert!(ValidateConfig::default().falls_only);
+        assert_eq!(loose.abort.max_lateral_m, f32::INFINITY);
+        assert_eq!(loose.abort.max_heading_rad, f32::INFINITY);
+        // The fall thresholds, the noise and the robot are the same.
+        assert_eq!(loose.abort.max_tilt_rad, paper.abort.max_tilt_rad);
+        assert_eq!(
+            loose.abort.min_torso_height_m,
+            paper.abort.min_torso_height_m
+        );
+        assert_eq!(loose.noise, paper.noise);
+        assert_eq!(loose.sim, paper.sim);
+        assert_eq!(paper.noise, NoiseConfig::paper());
+    }
+
+    #[test]
     fn the_summary_tells_falls_from_leaving_the_path() {
         let mut v = Validation {
             passed: false,
+            falls_only: false,
             seconds: 120.0,
             seeds: vec![1, 2, 3, 4],
             episodes: vec![
@@ -144,6 +204,20 @@ pub(crate) mod tests {
                 .starts_with("PASSED: 4 of 4 seeds walked the 120 s (0 fell, 0 left"),
             "{}",
             v.summary()
+        );
+        // Falls only: no episode ends at the path's edge, so the summary says how far
+        // off the line they ended, whichever side.
+        v.falls_only = true;
+        v.passed = false;
+        v.episodes[0].lateral_m = -0.8;
+        v.episodes[1].lateral_m = 0.25;
+        v.episodes[1].heading_rad = -1.0;
+        v.episodes[2].aborted = Some(AbortReason::TorsoLow);
+        assert_eq!(
+            v.summary(),
+            "FAILED: 3 of 4 seeds walked the 120 s (1 fell, only falls counted; they ended \
+             0.00-0.80 m off the line, turned by up to 57°); mean speed 0.123 m/s, shortest \
+             distance 3.46 m"
         );
     }
 }

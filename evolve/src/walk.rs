@@ -44,10 +44,17 @@ pub fn job_config(job: &Job, noise: NoiseLevel, robot: Robot, push_scale: f64) -
     let mut cfg = episode_config(noise, robot, job.episode_s);
     cfg.noise = cfg.noise.with_push_scale(push_scale as f32);
     if job.falls_only {
-        cfg.abort.max_lateral_m = f32::INFINITY;
-        cfg.abort.max_heading_rad = f32::INFINITY;
+        without_path_limits(&mut cfg);
     }
     cfg
+}
+
+/// Lifts the path's limits (sideways distance and heading) from `cfg`, so that only a
+/// fall (or an unstable simulation) ends its episodes early: `fitness.falls_only`,
+/// `select.falls_only` and `validate.falls_only`.
+pub fn without_path_limits(cfg: &mut EpisodeConfig) {
+    cfg.abort.max_lateral_m = f32::INFINITY;
+    cfg.abort.max_heading_rad = f32::INFINITY;
 }
 
 /// Runs one walking episode: the paper's fitness, and the final heading for
