@@ -631,3 +631,25 @@ fn the_committed_walker_came_from_the_default_configuration() {
     let g = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
     assert_eq!(g.layout_id(), controller::BIOLOID_19.fingerprint());
 }
+
+#[test]
+fn the_committed_fast_walker_and_its_validation_belong_together() {
+    // README "The target": examples/fast-walker-5.json is what fast-walker-5.toml chose, and
+    // fast-walker-5-validation.json its end-of-run check, on that run's validation seeds.
+    let config = Config::from_toml(include_str!("../examples/fast-walker-5.toml")).unwrap();
+    let g = controller::Genome::from_json(include_str!("../examples/fast-walker-5.json")).unwrap();
+    assert_eq!(g.layout_id(), controller::BIOLOID_19.fingerprint());
+    let v: evolve::validate::Validation =
+        serde_json::from_str(include_str!("../examples/fast-walker-5-validation.json")).unwrap();
+    assert_eq!(
+        v.seeds,
+        evolve::validate::validation_seeds(config.run.seed, config.validate.seeds)
+    );
+    assert_eq!(v.seconds, config.validate.seconds);
+    assert!(v.falls_only && v.passed, "{}", v.summary());
+    assert!(
+        v.episodes.iter().all(|m| m.speed_mps >= 0.15),
+        "{}",
+        v.summary()
+    );
+}
