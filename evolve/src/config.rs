@@ -302,10 +302,31 @@ impl Default for CmaesConfig {
     }
 }
 
+/// The robot's settings a run chooses: what its servos' gears are like and how they are
+/// set up (`fitness.backlash_deg`, `fitness.compliance_slope`). The search, the final
+/// choice and the validation all simulate this robot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Robot {
+    /// Gear backlash of every servo, degrees (the full dead band).
+    pub backlash_deg: f64,
+    /// CW and CCW Compliance Slope written to every servo (registers 28, 29).
+    pub compliance_slope: u8,
+}
+
+impl Default for Robot {
+    /// sim-harness's defaults: 1° of backlash, the factory compliance slope (32).
+    fn default() -> Robot {
+        Robot {
+            backlash_deg: f64::from(sim_harness::world::DEFAULT_BACKLASH_DEG),
+            compliance_slope: sim_harness::SimConfig::default().compliance_slope,
+        }
+    }
+}
+
 impl FitnessConfig {
     /// The robot these settings describe.
-    pub fn robot(&self) -> crate::walk::Robot {
-        crate::walk::Robot {
+    pub fn robot(&self) -> Robot {
+        Robot {
             backlash_deg: self.backlash_deg,
             compliance_slope: self.compliance_slope,
         }
@@ -321,8 +342,8 @@ impl Default for FitnessConfig {
             episode_end_s: 30.0,
             episode_ramp_generations: 100,
             noise: Noise::Paper,
-            backlash_deg: crate::walk::Robot::default().backlash_deg,
-            compliance_slope: crate::walk::Robot::default().compliance_slope,
+            backlash_deg: Robot::default().backlash_deg,
+            compliance_slope: Robot::default().compliance_slope,
             common_seeds: false,
             heading_weight: 0.0,
             quiet_generations: 0,
@@ -734,10 +755,7 @@ mod tests {
         assert!(e.to_string().contains("compliance_slope"), "{e}");
         let c = Config::from_toml("[fitness]\ncompliance_slope = 16\n").unwrap();
         assert_eq!(c.fitness.robot().compliance_slope, 16);
-        assert_eq!(
-            Config::default().fitness.robot(),
-            crate::walk::Robot::default()
-        );
+        assert_eq!(Config::default().fitness.robot(), Robot::default());
         let e = Config::from_toml("[search]\nstrategy = \"annealing\"\n").unwrap_err();
         assert!(e.to_string().contains("annealing"), "{e}");
         let e = Config::from_toml("[run]\nseed = \"one\"\n").unwrap_err();

@@ -9,7 +9,8 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use evolve::config::{Config, StrategyKind};
-use evolve::evaluator::{Evaluator, LocalEvaluator, Problem};
+use evolve::evaluator::{LocalEvaluator, Problem};
+use evolve::job::Evaluator;
 use evolve::run::{Run, write_atomic};
 use evolve::validate::validate;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -421,7 +422,7 @@ fn report(
     args: &Args,
     dir: &Path,
     run: &Run,
-    best: Option<&evolve::run::Best>,
+    best: Option<&evolve::history::Best>,
     v: Option<&evolve::validate::Validation>,
     t0: Instant,
 ) -> Result<()> {
@@ -485,7 +486,7 @@ fn report(
         eprintln!("evolve: validation {}", v.summary());
     }
     let slope = run.config().fitness.compliance_slope;
-    if slope != evolve::walk::Robot::default().compliance_slope {
+    if slope != evolve::config::Robot::default().compliance_slope {
         eprintln!(
             "evolve: evolved for servos at compliance slope {slope}: \
              set the robot the same (`servo-bus play --compliance-slope {slope}`)"

@@ -38,7 +38,8 @@ use mpi::point_to_point::MatchedReceiveVec;
 use mpi::traits::{Communicator, Destination, Root, Source};
 
 use crate::config::{Config, ConfigError};
-use crate::evaluator::{EvalError, Evaluator, Job, LocalEvaluator, Outcome, Problem};
+use crate::evaluator::{LocalEvaluator, Problem};
+use crate::job::{EvalError, Evaluator, Job, Outcome};
 
 /// Exit code of a run stopped because a worker rank died or hung (resumable).
 pub const EXIT_WORKER_LOST: i32 = 4;

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use crate::run::GenStats;
+use crate::history::GenStats;
 
 /// Draws the fitness curves of `history` to a PNG at `path`, atomically (drawn to a
 /// temporary file beside it, then renamed): it is redrawn after every generation.

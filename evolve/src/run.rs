@@ -24,53 +24,14 @@ use controller::{BIOLOID_19, GENOME_LEN, Genome, GenomeFile};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{Aggregate, Config, ConfigError};
-use crate::evaluator::{EvalError, Evaluator, Job, Outcome, derive_seed};
+use crate::history::{Best, GenStats};
+use crate::job::{EvalError, Evaluator, Job, Outcome, derive_seed};
 use crate::search::Search;
 use crate::select::{Candidate, Selection, candidates, keep_in_hall, keep_recent, select};
 use crate::walk::{speed_capped, standing, straightness};
 
 /// The checkpoint format version.
 pub const CHECKPOINT_VERSION: u32 = 1;
-
-/// One generation's figures: a row of `log.csv`.
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
-pub struct GenStats {
-    /// Generation number, from 0.
-    pub generation: u64,
-    /// Episodes evaluated so far, this generation included.
-    pub evaluations: u64,
-    /// Best fitness of this generation.
-    pub best: f64,
-    /// Mean fitness of this generation.
-    pub mean: f64,
-    /// Worst fitness of this generation.
-    pub worst: f64,
-    /// Mean speed of this generation's best genome, m/s.
-    pub best_speed_mps: f64,
-    /// The strategy's step size after this generation.
-    pub step_size: f64,
-    /// Episode length used, simulated seconds.
-    pub episode_s: f64,
-    /// Wall time of the run so far, seconds (the only figure that is not reproducible).
-    pub wall_s: f64,
-    /// The fall guard started the search again after this generation
-    /// (`cmaes.fall_restart_generations`).
-    #[serde(default)]
-    pub started_again: bool,
-}
-
-/// The best genome found so far.
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
-pub struct Best {
-    /// Its genes.
-    pub genes: Vec<f32>,
-    /// Its fitness when found.
-    pub fitness: f64,
-    /// Its mean speed when found, m/s.
-    pub speed_mps: f64,
-    /// The generation it was found in.
-    pub generation: u64,
-}
 
 /// Everything needed to continue a run exactly where it stopped.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]

@@ -7,8 +7,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::cmaes::{Cmaes, CmaesSettings};
 use crate::config::{Config, ProblemKind, StrategyKind};
-use crate::evaluator::derive_seed;
 use crate::ga::Ga;
+use crate::job::derive_seed;
 
 /// Stream tags, so that the initial population and each generation's sampling draw
 /// from unrelated random streams of the one run seed.

@@ -16,8 +16,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::config::SelectConfig;
-use crate::evaluator::{EvalError, Evaluator, Job, Outcome, derive_seed};
-use crate::run::Best;
+use crate::history::Best;
+use crate::job::{EvalError, Evaluator, Job, Outcome, derive_seed};
 use crate::walk::straightness;
 use controller::GENOME_LEN;
 

@@ -8,9 +8,9 @@ use controller::Genome;
 use serde::{Deserialize, Serialize};
 use sim_harness::{AbortReason, EpisodeConfig, Metrics, all_survived, run_episodes};
 
-use crate::config::ValidateConfig;
-use crate::evaluator::derive_seed;
-use crate::walk::{Robot, episode_config, without_path_limits};
+use crate::config::{Robot, ValidateConfig};
+use crate::job::derive_seed;
+use crate::walk::{episode_config, without_path_limits};
 
 /// The result of the check.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -121,27 +121,10 @@ pub fn validate(
 }
 
 #[cfg(test)]
-pub(crate) mod tests {
+mod tests {
     use super::*;
+    use crate::walk::tests::metrics;
     use sim_harness::NoiseConfig;
-
-    /// Metrics of an episode that stopped for `aborted` after `survived_s`.
-    pub(crate) fn metrics(aborted: Option<AbortReason>, survived_s: f64) -> Metrics {
-        Metrics {
-            fitness: 1.0,
-            distance_m: 1.0,
-            speed_mps: 0.1,
-            survived_s,
-            aborted,
-            sim_steps: 0,
-            wall_s: 0.0,
-            energy_j: 0.0,
-            mean_torque_nm: 0.0,
-            lateral_m: 0.0,
-            heading_rad: 0.0,
-            gear_impacts: 0,
-        }
-    }
 
     #[test]
     fn falls_only_lifts_the_path_limits_and_nothing_else() {

@@ -3,28 +3,8 @@
 use controller::{BIOLOID_19, Genome};
 use sim_harness::{AbortReason, AbortThresholds, EpisodeConfig, Metrics, NoiseLevel, run_episode};
 
-use crate::evaluator::{EvalError, Job, Outcome};
-
-/// The robot's settings a run chooses: what its servos' gears are like and how they are
-/// set up (`fitness.backlash_deg`, `fitness.compliance_slope`). The search, the final
-/// choice and the validation all simulate this robot.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Robot {
-    /// Gear backlash of every servo, degrees (the full dead band).
-    pub backlash_deg: f64,
-    /// CW and CCW Compliance Slope written to every servo (registers 28, 29).
-    pub compliance_slope: u8,
-}
-
-impl Default for Robot {
-    /// sim-harness's defaults: 1° of backlash, the factory compliance slope (32).
-    fn default() -> Robot {
-        Robot {
-            backlash_deg: f64::from(sim_harness::world::DEFAULT_BACKLASH_DEG),
-            compliance_slope: sim_harness::SimConfig::default().compliance_slope,
-        }
-    }
-}
+use crate::config::Robot;
+use crate::job::{EvalError, Job, Outcome};
 
 /// The episode configuration evolve uses: sim-harness's defaults (full servo model) with
 /// the given noise, robot and duration.
@@ -139,8 +119,26 @@ pub fn speed_capped(f: f64, o: &Outcome, cap_mps: f64) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+
+    /// Metrics of an episode that stopped for `aborted` after `survived_s`.
+    pub(crate) fn metrics(aborted: Option<AbortReason>, survived_s: f64) -> Metrics {
+        Metrics {
+            fitness: 1.0,
+            distance_m: 1.0,
+            speed_mps: 0.1,
+            survived_s,
+            aborted,
+            sim_steps: 0,
+            wall_s: 0.0,
+            energy_j: 0.0,
+            mean_torque_nm: 0.0,
+            lateral_m: 0.0,
+            heading_rad: 0.0,
+            gear_impacts: 0,
+        }
+    }
 
     #[test]
     fn straightness_scales_a_positive_fitness_by_the_heading_left_to_the_limit() {
@@ -319,7 +317,7 @@ mod tests {
         let m = |aborted| Metrics {
             distance_m: 1.2,
             heading_rad: -0.2,
-            ..crate::validate::tests::metrics(aborted, 12.0)
+            ..metrics(aborted, 12.0)
         };
         let fell = |a| outcome(&m(a)).fell;
         assert!(fell(Some(AbortReason::TorsoLow)));

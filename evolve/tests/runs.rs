@@ -5,7 +5,8 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use evolve::config::{Config, StrategyKind};
-use evolve::evaluator::{EvalError, Evaluator, Job, LocalEvaluator, Outcome, Problem};
+use evolve::evaluator::{LocalEvaluator, Problem};
+use evolve::job::{EvalError, Evaluator, Job, Outcome};
 use evolve::run::{Checkpoint, Run, RunError};
 
 /// A walking run small enough for a test: short episodes, few genomes.

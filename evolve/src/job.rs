@@ -1,0 +1,107 @@
+//! What the search hands a backend and gets back: evaluation sits behind a trait
+//! ([`Evaluator`]), so a cluster backend can be added without touching the search: the
+//! search hands out [`Job`]s (one episode each) and gets [`Outcome`]s back in the same
+//! order.
+//!
+//! Every job carries its own seed, derived from (run seed, generation, genome index,
+//! episode index) by [`derive_seed`], so a result never depends on which thread, process
+//! or node ran it, nor in which order.
+
+use controller::GENOME_LEN;
+use serde::{Deserialize, Serialize};
+
+/// One episode to run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Job {
+    /// The genes of the genome.
+    pub genes: [f32; GENOME_LEN],
+    /// The episode's noise seed.
+    pub seed: u64,
+    /// Simulated seconds.
+    pub episode_s: f64,
+    /// Run the episode without noise, whatever the problem's noise level (the noise-free
+    /// first generations, `fitness.quiet_generations`).
+    pub quiet: bool,
+    /// The episode ends at a fall only, not where the robot leaves the path (the final
+    /// choice's episodes, `select.falls_only`).
+    pub falls_only: bool,
+}
+
+/// What one episode gave.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+pub struct Outcome {
+    /// The fitness (larger is better): for walking, min(Δy right foot, Δy left foot), m.
+    pub fitness: f64,
+    /// Distance walked, m.
+    pub distance_m: f64,
+    /// Mean speed, m/s.
+    pub speed_mps: f64,
+    /// Simulated seconds before the episode ended.
+    pub survived_s: f64,
+    /// Torso heading at the end against the walking direction, rad (0 for test functions).
+    #[serde(default)]
+    pub heading_rad: f64,
+    /// The episode ended in a fall (torso too low or tilted), or in a simulation gone
+    /// numerically unstable, which counts as one: not at the end of its time, nor at the
+    /// path's edge (false for test functions).
+    #[serde(default)]
+    pub fell: bool,
+}
+
+/// Why an evaluation failed as a whole (a bad genome is not an error: it scores badly).
+#[derive(Debug, Clone, PartialEq)]
+pub enum EvalError {
+    /// The backend could not run the jobs.
+    Backend(String),
+}
+
+impl std::fmt::Display for EvalError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            EvalError::Backend(m) => write!(f, "evaluation failed: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for EvalError {}
+
+/// An evaluator backend.
+pub trait Evaluator {
+    /// Runs every job and returns their outcomes in the same order.
+    fn evaluate(&self, jobs: &[Job]) -> Result<Vec<Outcome>, EvalError>;
+}
+
+/// The seed of episode `k` of genome `index` in `generation`: SplitMix64 over the four
+/// numbers, so neighbouring indices give unrelated seeds.
+pub fn derive_seed(run_seed: u64, generation: u64, index: u64, k: u64) -> u64 {
+    fn mix(mut z: u64) -> u64 {
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    let mut h = mix(run_seed.wrapping_add(0x9e37_79b9_7f4a_7c15));
+    for x in [generation, index, k] {
+        h = mix(h ^ x.wrapping_add(0x9e37_79b9_7f4a_7c15));
+    }
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seeds_differ_in_every_coordinate_and_are_stable() {
+        let s = derive_seed(1, 2, 3, 4);
+        assert_eq!(s, derive_seed(1, 2, 3, 4));
+        for other in [
+            derive_seed(2, 2, 3, 4),
+            derive_seed(1, 3, 3, 4),
+            derive_seed(1, 2, 4, 4),
+            derive_seed(1, 2, 3, 5),
+            derive_seed(1, 3, 2, 4),
+        ] {
+            assert_ne!(s, other);
+        }
+    }
+}
