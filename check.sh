@@ -47,7 +47,8 @@ done
 step "cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 cargo clippy -p controller --all-targets --features micromath --locked -- -D warnings
-cargo clippy -p evolve --features mpi --all-targets --locked -- -D warnings
+# mpi-test-faults = mpi + the fault injection its tests/mpi.rs needs (test only).
+cargo clippy -p evolve --features mpi-test-faults --all-targets --locked -- -D warnings
 for fw in "${firmware[@]}"; do
     (cd "$fw" && cargo clippy --release --locked -- -D warnings)
 done
@@ -63,7 +64,7 @@ cargo test --workspace --locked
 cargo test -p controller --features micromath --locked
 
 step "evolve over MPI: 1, 3 and 4 ranks against the local backend, worker faults"
-cargo test -p evolve --features mpi --locked --lib --test mpi
+cargo test -p evolve --features mpi-test-faults --locked --lib --test mpi
 
 if [ "$quick" = 0 ]; then
     step "no_std builds, per package, no default features"

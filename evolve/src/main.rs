@@ -85,6 +85,11 @@ struct Args {
     /// MPI: jobs per batch handed to a worker (default: the worker's thread count).
     #[arg(long, value_name = "JOBS", value_parser = clap::value_parser!(u32).range(1..))]
     mpi_batch: Option<u32>,
+    /// Test only (feature `mpi-test-faults`): worker RANK fails on its BATCH-th batch,
+    /// exiting or hanging, for the fault tests of tests/mpi.rs.
+    #[cfg(feature = "mpi-test-faults")]
+    #[arg(long, hide = true, value_name = "RANK:BATCH:exit|hang")]
+    mpi_test_fault: Option<evolve::mpi::InjectedFault>,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -113,6 +118,9 @@ fn mpi_main(args: &Args) -> Result<ExitCode> {
     if mpi.is_root() {
         return real_main(args, Some(mpi));
     }
+    #[cfg(feature = "mpi-test-faults")]
+    mpi.serve_with_fault(args.threads, args.mpi_test_fault)?;
+    #[cfg(not(feature = "mpi-test-faults"))]
     mpi.serve(args.threads)?;
     Ok(ExitCode::SUCCESS)
 }

@@ -66,12 +66,6 @@ const TAG_ERROR: mpi::Tag = 4;
 /// long wait; 0.25 ms is nothing against an episode and costs no measurable CPU.
 const MAX_POLL_SLEEP: Duration = Duration::from_micros(250);
 
-/// Test-only fault injection, read by workers: `RANK:BATCH:exit` or `RANK:BATCH:hang`
-/// makes worker `RANK`, on receiving its `BATCH`-th batch (from 1), exit without
-/// finalising MPI or stop answering for good. Used by `tests/mpi.rs`.
-#[doc(hidden)]
-pub const FAULT_ENV: &str = "EVOLVE_MPI_TEST_FAULT";
-
 /// Why the MPI backend cannot go on.
 #[derive(Debug, Clone, PartialEq)]
 pub enum MpiError {
@@ -494,6 +488,24 @@ impl Mpi {
     /// says stop. `threads` overrides the configuration's `run.threads` (0 = one per
     /// core). Returns `Ok(false)` if rank 0 had no run to start (it reports why).
     pub fn serve(self, threads: Option<usize>) -> Result<bool, MpiError> {
+        self.serve_with(threads, None)
+    }
+
+    /// [`Mpi::serve`], with `fault` injected on its rank (test feature `mpi-test-faults`).
+    #[cfg(feature = "mpi-test-faults")]
+    pub fn serve_with_fault(
+        self,
+        threads: Option<usize>,
+        fault: Option<InjectedFault>,
+    ) -> Result<bool, MpiError> {
+        self.serve_with(threads, fault)
+    }
+
+    fn serve_with(
+        self,
+        threads: Option<usize>,
+        fault: Option<InjectedFault>,
+    ) -> Result<bool, MpiError> {
         let world = self.world();
         let root = world.process_at_rank(0);
         let mut len = 0u64;
@@ -525,7 +537,6 @@ impl Mpi {
                 None
             }
         };
-        let fault = Fault::from_env(world.rank());
         if let Some(ev) = &evaluator {
             let mut hello = Vec::with_capacity(RESULT_HEADER_BYTES);
             hello.extend_from_slice(&thread_count(ev).to_le_bytes());
@@ -545,7 +556,9 @@ impl Mpi {
                 TAG_STOP => return Ok(true),
                 TAG_WORK => {
                     batches += 1;
-                    fault.strike(batches);
+                    if let Some(f) = &fault {
+                        f.strike(world.rank(), batches);
+                    }
                     let Some(ev) = &evaluator else {
                         fail("no evaluator".into());
                         continue;
@@ -612,31 +625,90 @@ fn parse_result(rank: i32, bytes: &[u8]) -> Result<(usize, Vec<Outcome>), MpiErr
     Ok((threads.max(1), outcomes))
 }
 
-/// The test-only fault of this worker ([`FAULT_ENV`]).
-struct Fault(Option<(u64, bool)>);
+/// A fault a worker injects into itself, for the tests of the fault paths
+/// (`tests/mpi.rs`): worker `rank`, on receiving its `batch`-th batch (from 1), exits
+/// without finalising MPI (`hang = false`) or stops answering for good (`hang = true`).
+/// Only in builds with the test feature `mpi-test-faults`; the binary takes it as the
+/// hidden option `--mpi-test-fault RANK:BATCH:exit|hang`.
+#[cfg(feature = "mpi-test-faults")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct InjectedFault {
+    /// The worker rank that fails.
+    pub rank: i32,
+    /// The batch it fails on, from 1.
+    pub batch: u64,
+    /// Hang instead of exiting.
+    pub hang: bool,
+}
 
-impl Fault {
-    fn from_env(rank: i32) -> Fault {
-        let spec = std::env::var(FAULT_ENV).unwrap_or_default();
+/// An [`InjectedFault`] spec that is not `RANK:BATCH:exit` or `RANK:BATCH:hang`.
+#[cfg(feature = "mpi-test-faults")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BadFaultSpec;
+
+#[cfg(feature = "mpi-test-faults")]
+impl fmt::Display for BadFaultSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("expected RANK:BATCH:exit or RANK:BATCH:hang")
+    }
+}
+
+#[cfg(feature = "mpi-test-faults")]
+impl std::error::Error for BadFaultSpec {}
+
+#[cfg(feature = "mpi-test-faults")]
+impl std::str::FromStr for InjectedFault {
+    type Err = BadFaultSpec;
+
+    fn from_str(spec: &str) -> Result<InjectedFault, BadFaultSpec> {
         let mut it = spec.split(':');
-        let (Some(r), Some(b), Some(kind)) = (it.next(), it.next(), it.next()) else {
-            return Fault(None);
+        let (Some(r), Some(b), Some(kind), None) = (it.next(), it.next(), it.next(), it.next())
+        else {
+            return Err(BadFaultSpec);
         };
-        match (r.parse::<i32>(), b.parse::<u64>(), kind) {
-            (Ok(r), Ok(b), "exit") if r == rank => Fault(Some((b, false))),
-            (Ok(r), Ok(b), "hang") if r == rank => Fault(Some((b, true))),
-            _ => Fault(None),
+        let hang = match kind {
+            "exit" => false,
+            "hang" => true,
+            _ => return Err(BadFaultSpec),
+        };
+        Ok(InjectedFault {
+            rank: r.parse().map_err(|_| BadFaultSpec)?,
+            batch: b.parse().map_err(|_| BadFaultSpec)?,
+            hang,
+        })
+    }
+}
+
+/// Without the test feature no fault can be injected: the worker loop's fault is an
+/// `Option` of an empty type, always `None`.
+#[cfg(not(feature = "mpi-test-faults"))]
+type InjectedFault = std::convert::Infallible;
+
+/// What a worker does with its injected fault on each batch.
+trait Strike {
+    /// Fails here if this is the fault's rank and batch.
+    fn strike(&self, rank: i32, batch: u64);
+}
+
+#[cfg(feature = "mpi-test-faults")]
+impl Strike for InjectedFault {
+    fn strike(&self, rank: i32, batch: u64) {
+        if rank != self.rank || batch != self.batch {
+            return;
+        }
+        if !self.hang {
+            std::process::exit(9);
+        }
+        loop {
+            std::thread::sleep(Duration::from_secs(3600));
         }
     }
+}
 
-    fn strike(&self, batch: u64) {
-        match self.0 {
-            Some((b, false)) if b == batch => std::process::exit(9),
-            Some((b, true)) if b == batch => loop {
-                std::thread::sleep(Duration::from_secs(3600));
-            },
-            _ => {}
-        }
+#[cfg(not(feature = "mpi-test-faults"))]
+impl Strike for InjectedFault {
+    fn strike(&self, _: i32, _: u64) {
+        match *self {}
     }
 }
 

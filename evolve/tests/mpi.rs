@@ -1,5 +1,8 @@
 //! The MPI backend (feature `mpi`) against the local one, through `mpirun` and the real
 //! binary: same checkpoints bit for bit, resume across backends, lost workers found.
+//! Workers fail on purpose through the hidden option `--mpi-test-fault`, which exists in
+//! builds with the test feature `mpi-test-faults` only (this test requires it):
+//! `cargo test -p evolve --features mpi-test-faults --lib --test mpi`.
 //!
 //! Needs `mpirun` on the PATH (or `EVOLVE_MPIRUN`). The OpenMPI variables for running as
 //! root and for more ranks than cores are set here; other MPIs ignore them. Every wait is
@@ -59,7 +62,7 @@ fn run_bounded(mut cmd: Command) -> Output {
     }
 }
 
-fn mpirun<S: AsRef<OsStr>>(ranks: u32, args: &[S], env: &[(&str, &str)]) -> Output {
+fn mpirun<S: AsRef<OsStr>>(ranks: u32, args: &[S]) -> Output {
     let launcher = std::env::var("EVOLVE_MPIRUN").unwrap_or_else(|_| "mpirun".into());
     let mut cmd = Command::new(launcher);
     cmd.args(["-np", &ranks.to_string(), EVOLVE, "--backend", "mpi"])
@@ -68,9 +71,6 @@ fn mpirun<S: AsRef<OsStr>>(ranks: u32, args: &[S], env: &[(&str, &str)]) -> Outp
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
         .env("OMPI_MCA_rmaps_base_oversubscribe", "1")
         .env("PRTE_MCA_rmaps_default_mapping_policy", ":oversubscribe");
-    for (k, v) in env {
-        cmd.env(k, v);
-    }
     run_bounded(cmd)
 }
 
@@ -163,7 +163,7 @@ fn mpi_runs_equal_the_local_run_for_any_rank_count() {
         ("np3", 3, vec!["--threads", "1"]),
         ("np4_batch5", 4, vec!["--threads", "1", "--mpi-batch", "5"]),
     ] {
-        ok(&mpirun(ranks, &s.args(name, &extra), &[]));
+        ok(&mpirun(ranks, &s.args(name, &extra)));
         assert_same_run(&s.dir("local"), &s.dir(name));
     }
 }
@@ -175,7 +175,7 @@ fn mpi_walk_equals_the_local_walk() {
         ok(&local(&s.args("local", &["--threads", "1"])));
         // Batches of 3 episodes: genomes' episodes split across workers.
         let args = s.args("mpi", &["--threads", "1", "--mpi-batch", "3"]);
-        ok(&mpirun(3, &args, &[]));
+        ok(&mpirun(3, &args));
         assert_same_run(&s.dir("local"), &s.dir("mpi"));
         let h = &reproducible(&s.dir("mpi")).history[0];
         assert!(h.best > h.worst, "{strategy:?}: {h:?}");
@@ -187,9 +187,19 @@ fn hung_worker_stops_the_run_resumable_with_the_local_backend() {
     let s = Setup::new(&sphere());
     ok(&local(&s.args("straight", &[])));
     // Rank 2 gets about 16 one-job batches per generation: it hangs in generation 2.
-    let args = s.args("hung", &["--threads", "1", "--mpi-timeout", "2"]);
+    let args = s.args(
+        "hung",
+        &[
+            "--threads",
+            "1",
+            "--mpi-timeout",
+            "2",
+            "--mpi-test-fault",
+            "2:40:hang",
+        ],
+    );
     let t0 = Instant::now();
-    let out = mpirun(3, &args, &[("EVOLVE_MPI_TEST_FAULT", "2:40:hang")]);
+    let out = mpirun(3, &args);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(
         out.status.code(),
@@ -213,8 +223,18 @@ fn hung_worker_stops_the_run_resumable_with_the_local_backend() {
 fn dead_worker_ends_the_job_resumable_with_mpi() {
     let s = Setup::new(&sphere());
     ok(&local(&s.args("straight", &[])));
-    let args = s.args("dead", &["--threads", "1", "--mpi-timeout", "2"]);
-    let out = mpirun(3, &args, &[("EVOLVE_MPI_TEST_FAULT", "1:40:exit")]);
+    let args = s.args(
+        "dead",
+        &[
+            "--threads",
+            "1",
+            "--mpi-timeout",
+            "2",
+            "--mpi-test-fault",
+            "1:40:exit",
+        ],
+    );
+    let out = mpirun(3, &args);
     // mpirun itself ends the job when a rank exits without MPI_Finalize (exit code of that
     // rank); with other launchers rank 0's timeout does (exit 4). Either way: not success.
     assert!(
@@ -226,11 +246,7 @@ fn dead_worker_ends_the_job_resumable_with_mpi() {
     assert!((1..12).contains(&at), "stopped at generation {at}");
 
     let dir = s.dir("dead").display().to_string();
-    ok(&mpirun(
-        3,
-        &["--quiet", "--threads", "1", "--resume", &dir],
-        &[],
-    ));
+    ok(&mpirun(3, &["--quiet", "--threads", "1", "--resume", &dir]));
     assert_same_run(&s.dir("straight"), &s.dir("dead"));
 }
 
@@ -238,7 +254,7 @@ fn dead_worker_ends_the_job_resumable_with_mpi() {
 fn an_error_on_rank_0_releases_the_workers() {
     let s = Setup::new(&sphere());
     let missing = s.dir("missing").display().to_string();
-    let out = mpirun(3, &["--quiet", "--resume", &missing], &[]);
+    let out = mpirun(3, &["--quiet", "--resume", &missing]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("missing"), "{err}");
