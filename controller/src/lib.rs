@@ -4,6 +4,8 @@
 #![warn(missing_docs)]
 
 mod controller;
+#[cfg(feature = "std")]
+mod digest;
 pub mod genome;
 #[cfg(feature = "std")]
 pub mod json;

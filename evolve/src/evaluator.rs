@@ -82,7 +82,7 @@ impl LocalEvaluator {
             .num_threads(threads)
             .thread_name(|i| format!("evolve-eval-{i}"))
             .build()
-            .map_err(|e| EvalError::Backend(format!("cannot start worker threads: {e}")))?;
+            .map_err(|e| EvalError::Threads(e.to_string()))?;
         Ok(LocalEvaluator { problem, pool })
     }
 

@@ -51,19 +51,47 @@ pub struct Outcome {
 /// Why an evaluation failed as a whole (a bad genome is not an error: it scores badly).
 #[derive(Debug, Clone, PartialEq)]
 pub enum EvalError {
-    /// The backend could not run the jobs.
-    Backend(String),
+    /// The simulator refused a job's episode: its configuration is out of range.
+    Sim(sim_harness::SimError),
+    /// The local backend could not start its worker threads; rayon's reason (its error
+    /// type is opaque, so only its text is kept).
+    Threads(String),
+    /// A backend returned a different number of outcomes than it was given jobs.
+    Count {
+        /// Jobs given.
+        jobs: usize,
+        /// Outcomes returned.
+        outcomes: usize,
+    },
+    /// The MPI backend failed: a worker lost, a protocol error, or a worker's own report,
+    /// which crosses the wire as text. The typed error is `MpiEvaluator::fault`.
+    Mpi(String),
 }
 
 impl std::fmt::Display for EvalError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            EvalError::Backend(m) => write!(f, "evaluation failed: {m}"),
+            EvalError::Sim(e) => write!(f, "evaluation failed: {e}"),
+            EvalError::Threads(m) => {
+                write!(f, "evaluation failed: cannot start worker threads: {m}")
+            }
+            EvalError::Count { jobs, outcomes } => write!(
+                f,
+                "evaluation failed: the backend returned {outcomes} outcomes for {jobs} jobs"
+            ),
+            EvalError::Mpi(m) => write!(f, "evaluation failed: {m}"),
         }
     }
 }
 
-impl std::error::Error for EvalError {}
+impl std::error::Error for EvalError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            EvalError::Sim(e) => Some(e),
+            _ => None,
+        }
+    }
+}
 
 /// An evaluator backend.
 pub trait Evaluator {

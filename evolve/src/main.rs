@@ -454,6 +454,7 @@ fn report(
                 })
             }),
             "validation": v.map(|v| serde_json::json!({
+                "genome_sha256": v.genome_sha256,
                 "passed": v.passed,
                 "falls_only": v.falls_only,
                 "seconds": v.seconds,

@@ -211,17 +211,22 @@ pub fn encode_jobs(jobs: &[Job]) -> Vec<u8> {
     out
 }
 
-/// The jobs [`encode_jobs`] wrote; refused if the length is not a multiple of
-/// [`JOB_BYTES`] or a flag byte has unknown bits.
-pub fn decode_jobs(bytes: &[u8]) -> Result<Vec<Job>, WireError> {
-    let chunks = bytes.chunks_exact(JOB_BYTES);
+/// `bytes` as whole records of `record` bytes; refused if a part of one is left over.
+fn records(bytes: &[u8], record: usize) -> Result<std::slice::ChunksExact<'_, u8>, WireError> {
+    let chunks = bytes.chunks_exact(record);
     if !chunks.remainder().is_empty() {
         return Err(WireError::Length {
             len: bytes.len(),
-            record: JOB_BYTES,
+            record,
         });
     }
-    chunks
+    Ok(chunks)
+}
+
+/// The jobs [`encode_jobs`] wrote; refused if the length is not a multiple of
+/// [`JOB_BYTES`] or a flag byte has unknown bits.
+pub fn decode_jobs(bytes: &[u8]) -> Result<Vec<Job>, WireError> {
+    records(bytes, JOB_BYTES)?
         .enumerate()
         .map(|(i, c)| {
             let mut genes = [0.0f32; GENOME_LEN];
@@ -269,14 +274,7 @@ pub fn encode_outcomes(outcomes: &[Outcome]) -> Vec<u8> {
 /// The outcomes [`encode_outcomes`] wrote; refused if the length is not a multiple of
 /// [`OUTCOME_BYTES`] or a flag byte has unknown bits.
 pub fn decode_outcomes(bytes: &[u8]) -> Result<Vec<Outcome>, WireError> {
-    let chunks = bytes.chunks_exact(OUTCOME_BYTES);
-    if !chunks.remainder().is_empty() {
-        return Err(WireError::Length {
-            len: bytes.len(),
-            record: OUTCOME_BYTES,
-        });
-    }
-    chunks
+    records(bytes, OUTCOME_BYTES)?
         .enumerate()
         .map(|(i, c)| {
             let f = |k: usize| f64::from_bits(u64_le(&c[k * 8..k * 8 + 8]));
@@ -564,7 +562,7 @@ impl Mpi {
                         continue;
                     };
                     let result = decode_jobs(&bytes)
-                        .map_err(|e| EvalError::Backend(format!("bad batch: {e}")))
+                        .map_err(|e| EvalError::Mpi(format!("bad batch: {e}")))
                         .and_then(|jobs| ev.evaluate(&jobs));
                     match result {
                         Ok(outcomes) => {
@@ -906,13 +904,13 @@ impl Evaluator for MpiEvaluator {
             return local.evaluate(jobs);
         }
         if let Some(e) = self.fault() {
-            return Err(EvalError::Backend(e.to_string()));
+            return Err(EvalError::Mpi(e.to_string()));
         }
         let mut st = self.state.borrow_mut();
         self.run_jobs(&mut st, jobs).map_err(|e| {
             let msg = e.to_string();
             *self.fault.borrow_mut() = Some(e);
-            EvalError::Backend(msg)
+            EvalError::Mpi(msg)
         })
     }
 }

@@ -6,18 +6,47 @@ use plotters::prelude::*;
 
 use crate::history::GenStats;
 
-/// Draws the fitness curves of `history` to a PNG at `path`, atomically (drawn to a
-/// temporary file beside it, then renamed): it is redrawn after every generation.
-pub fn fitness_png(path: &Path, history: &[GenStats]) -> Result<(), String> {
+/// Why the plot could not be made.
+#[derive(Debug)]
+pub enum PlotError {
+    /// The file could not be written or replaced.
+    Io(std::io::Error),
+    /// plotters could not draw or encode the image (its message: plotters' drawing
+    /// errors are generic over the backend, so only their text is kept).
+    Draw(String),
+}
+
+impl std::fmt::Display for PlotError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PlotError::Io(e) => write!(f, "fitness plot: {e}"),
+            PlotError::Draw(m) => write!(f, "fitness plot: cannot draw: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for PlotError {}
+
+impl From<std::io::Error> for PlotError {
+    fn from(e: std::io::Error) -> PlotError {
+        PlotError::Io(e)
+    }
+}
+
+fn draw_error(e: impl std::fmt::Display) -> PlotError {
+    PlotError::Draw(e.to_string())
+}
+
+/// Draws the fitness curves of `history` to a PNG at `path`, atomically and durably
+/// ([`atomic_file::write_via_path`]): it is redrawn after every generation.
+pub fn fitness_png(path: &Path, history: &[GenStats]) -> Result<(), PlotError> {
     if history.is_empty() {
         return Ok(());
     }
-    let tmp = path.with_extension("tmp.png");
-    draw(&tmp, history)?;
-    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+    atomic_file::write_via_path(path, |tmp| draw(tmp, history))
 }
 
-fn draw(path: &Path, history: &[GenStats]) -> Result<(), String> {
+fn draw(path: &Path, history: &[GenStats]) -> Result<(), PlotError> {
     sim_harness::filmstrip::register_font();
     let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
     let lo = history
@@ -31,20 +60,20 @@ fn draw(path: &Path, history: &[GenStats]) -> Result<(), String> {
     let pad = ((hi - lo) * 0.05).max(1e-6);
     let last = history.last().map_or(1, |h| h.generation.max(1));
     let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    root.fill(&WHITE).map_err(draw_error)?;
     let mut chart = ChartBuilder::on(&root)
         .caption("Fitness per generation", ("sans-serif", 24))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(64)
         .build_cartesian_2d(0u64..last, (lo - pad)..(hi + pad))
-        .map_err(|e| e.to_string())?;
+        .map_err(draw_error)?;
     chart
         .configure_mesh()
         .x_desc("generation")
         .y_desc("fitness (m)")
         .draw()
-        .map_err(|e| e.to_string())?;
+        .map_err(draw_error)?;
     type Series = (&'static str, RGBColor, fn(&GenStats) -> f64);
     let series: [Series; 3] = [
         ("best", RGBColor(0, 114, 178), |h| h.best),
@@ -57,7 +86,7 @@ fn draw(path: &Path, history: &[GenStats]) -> Result<(), String> {
                 history.iter().map(|h| (h.generation, finite(f(h)))),
                 color.stroke_width(2),
             ))
-            .map_err(|e| e.to_string())?
+            .map_err(draw_error)?
             .label(name)
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
@@ -69,7 +98,7 @@ fn draw(path: &Path, history: &[GenStats]) -> Result<(), String> {
         .border_style(BLACK)
         .position(SeriesLabelPosition::LowerRight)
         .draw()
-        .map_err(|e| e.to_string())?;
-    root.present().map_err(|e| e.to_string())?;
+        .map_err(draw_error)?;
+    root.present().map_err(draw_error)?;
     Ok(())
 }

@@ -13,8 +13,9 @@
 //!   validation.json  the robustness check of the best genome, at the end
 //! ```
 //!
-//! Every file is written atomically (a temporary file in the same directory, synced,
-//! then renamed over the old one), so a kill leaves either the old or the new file.
+//! Every file is written atomically ([`atomic_file`]: a temporary file in the same
+//! directory, synced, renamed over the old one, then the directory synced), so a kill or a
+//! power cut leaves either the old or the new file.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -123,17 +124,10 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
     }
 }
 
-/// Writes `bytes` to `path` atomically: temp file in the same directory, fsync, rename.
+/// Writes `bytes` to `path` atomically and durably ([`atomic_file::write`]: temp file in
+/// the same directory, fsync, rename, fsync of the directory).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
-    let dir = path.parent().unwrap_or_else(|| Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io(path))?;
-    tmp.write_all(bytes).map_err(io(path))?;
-    tmp.as_file().sync_all().map_err(io(path))?;
-    tmp.persist(path).map_err(|e| RunError::Io {
-        path: path.to_path_buf(),
-        error: e.error,
-    })?;
-    Ok(())
+    atomic_file::write(path, bytes).map_err(io(path))
 }
 
 /// Takes the run directory's lock, the file `lock` in it: an exclusive advisory lock
@@ -395,11 +389,10 @@ impl Run {
             .collect();
         let outcomes = evaluator.evaluate(&jobs).map_err(RunError::Eval)?;
         if outcomes.len() != jobs.len() {
-            return Err(RunError::Eval(EvalError::Backend(format!(
-                "{} outcomes for {} jobs",
-                outcomes.len(),
-                jobs.len()
-            ))));
+            return Err(RunError::Eval(EvalError::Count {
+                jobs: jobs.len(),
+                outcomes: outcomes.len(),
+            }));
         }
         let mut fitness = Vec::with_capacity(genomes.len());
         let mut speed = Vec::with_capacity(genomes.len());

@@ -200,11 +200,10 @@ pub fn select(
         .collect();
     let outcomes = evaluator.evaluate(&jobs)?;
     if outcomes.len() != jobs.len() {
-        return Err(EvalError::Backend(format!(
-            "{} outcomes for {} jobs",
-            outcomes.len(),
-            jobs.len()
-        )));
+        return Err(EvalError::Count {
+            jobs: jobs.len(),
+            outcomes: outcomes.len(),
+        });
     }
     let k = seeds.len();
     let finalists: Vec<Finalist> = candidates

@@ -15,6 +15,10 @@ use crate::walk::{episode_config, without_path_limits};
 /// The result of the check.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct Validation {
+    /// The SHA-256 of the checked genome's binary file ([`Genome::sha256_hex`]), so the
+    /// report can be matched with its genome; empty in files written before it existed.
+    #[serde(default)]
+    pub genome_sha256: String,
     /// True when every seed survived the whole duration.
     pub passed: bool,
     /// Only a fall ended an episode (`validate.falls_only`); `false` in files written
@@ -107,6 +111,7 @@ pub fn validate(
     let passed = all_survived(&episodes);
     let n = episodes.len().max(1) as f64;
     Ok(Validation {
+        genome_sha256: genome.sha256_hex(),
         passed,
         falls_only: cfg.falls_only,
         seconds: cfg.seconds,
@@ -155,6 +160,7 @@ mod tests {
     #[test]
     fn the_summary_tells_falls_from_leaving_the_path() {
         let mut v = Validation {
+            genome_sha256: String::new(),
             passed: false,
             falls_only: false,
             seconds: 120.0,

@@ -60,7 +60,7 @@ pub fn episode(
         }
     };
     let cfg = job_config(job, noise, robot, push_scale);
-    let m = run_episode(&genome, &cfg, job.seed).map_err(|e| EvalError::Backend(e.to_string()))?;
+    let m = run_episode(&genome, &cfg, job.seed).map_err(EvalError::Sim)?;
     Ok(outcome(&m))
 }
 

@@ -654,3 +654,53 @@ fn the_committed_fast_walker_and_its_validation_belong_together() {
         v.summary()
     );
 }
+
+/// The committed walkers with their configuration, genome and validation report.
+const COMMITTED: [(&str, &str, &str, &str); 2] = [
+    (
+        "walker",
+        include_str!("../examples/walker-config.toml"),
+        include_str!("../examples/walker.json"),
+        include_str!("../examples/walker-validation.json"),
+    ),
+    (
+        "fast-walker-5",
+        include_str!("../examples/fast-walker-5.toml"),
+        include_str!("../examples/fast-walker-5.json"),
+        include_str!("../examples/fast-walker-5-validation.json"),
+    ),
+];
+
+#[test]
+fn the_committed_validation_reports_carry_their_genomes_hash() {
+    // The hashes computed apart from this code: SHA-256 of the SO2G bytes of each genome
+    // (an independent encoder of the file format, checked against evolve's best.bin).
+    let independent = [
+        "c5f0a261b8cd6126bf2d931658e0b9e6c4638a40e3d8be340e101e878e7169ed",
+        "2874832fb5a1d359da67e3ce1ccc41bb4ec54413c1505a87283693cebf2227b2",
+    ];
+    for ((name, _, genome, report), expected) in COMMITTED.iter().zip(independent) {
+        let g = controller::Genome::from_json(genome).unwrap();
+        let v: evolve::validate::Validation = serde_json::from_str(report).unwrap();
+        assert_eq!(v.genome_sha256, g.sha256_hex(), "{name}");
+        assert_eq!(v.genome_sha256, expected, "{name}");
+    }
+}
+
+#[test]
+fn the_committed_validation_reports_are_reproduced_by_their_genomes() {
+    // The first seed of each report, run again: the same metrics bit for bit (wall time
+    // aside), so the report's figures come from this genome, configuration and code.
+    for (name, config, genome, report) in COMMITTED {
+        let config = Config::from_toml(config).unwrap();
+        let g = controller::Genome::from_json(genome).unwrap();
+        let v: evolve::validate::Validation = serde_json::from_str(report).unwrap();
+        let ep = evolve::validate::validation_config(&config.validate, config.fitness.robot());
+        let m = sim_harness::run_episode(&g, &ep, v.seeds[0]).unwrap();
+        assert_eq!(
+            m.deterministic_bits(),
+            v.episodes[0].deterministic_bits(),
+            "{name}: {m:?}"
+        );
+    }
+}

@@ -326,21 +326,10 @@ fn main() -> ExitCode {
     }
 }
 
-/// Writes `bytes` to `path` through a temporary file and a rename, so a kill never leaves
-/// a half-written file.
+/// Writes `bytes` to `path` atomically and durably ([`atomic_file::write`]), so a kill
+/// never leaves a half-written file.
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = tmp_path(path);
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot rename to {}", path.display()))
-}
-
-fn tmp_path(path: &Path) -> PathBuf {
-    let mut name = path
-        .file_name()
-        .map(|n| n.to_os_string())
-        .unwrap_or_default();
-    name.push(".tmp");
-    path.with_file_name(name)
+    atomic_file::write(path, bytes).with_context(|| format!("cannot write {}", path.display()))
 }
 
 fn print_metrics(m: &Metrics) {
@@ -422,6 +411,7 @@ fn cmd_validate(a: ValidateArgs) -> Result<ExitCode> {
         println!(
             "{}",
             serde_json::json!({
+                "genome_sha256": genome.sha256_hex(),
                 "robust": robust, "seeds": a.seeds, "seconds": a.seconds,
                 "min_survived_s": survived_min, "mean_fitness": mean_fit, "episodes": per
             })
@@ -460,10 +450,11 @@ fn cmd_filmstrip(a: FilmstripArgs) -> Result<ExitCode> {
         .with_context(|| format!("cannot read recording {}", a.record.display()))?;
     let rec =
         Recording::from_json(&text).map_err(|e| anyhow::anyhow!("{}: {e}", a.record.display()))?;
-    let tmp = tmp_path(&a.out).with_extension("tmp.png");
-    filmstrip::draw(&rec, &tmp, a.frames)?;
-    std::fs::rename(&tmp, &a.out)
-        .with_context(|| format!("cannot rename to {}", a.out.display()))?;
+    atomic_file::write_via_path(&a.out, |tmp| -> Result<()> {
+        filmstrip::draw(&rec, tmp, a.frames)?;
+        Ok(())
+    })
+    .with_context(|| format!("cannot write {}", a.out.display()))?;
     Ok(ExitCode::SUCCESS)
 }
 

@@ -141,6 +141,11 @@ fn validate_gives_a_verdict_and_an_exit_code() {
     );
     let v: serde_json::Value = serde_json::from_slice(&ok.stdout).unwrap();
     assert_eq!(v["robust"], true);
+    // The report names the genome it checked.
+    assert_eq!(
+        v["genome_sha256"],
+        controller::Genome::standing().sha256_hex().as_str()
+    );
     // Without power the robot folds: not robust.
     let bad = bin()
         .args([
