@@ -134,9 +134,8 @@ pub struct CmaesConfig {
     /// The fall guard: when in this many generations in a row no episode lasted half its
     /// length, CMA-ES starts again from the start, with the same population and fresh
     /// samples. Meant for a search settled on a gait that tips over (a forward dive, which
-    /// walks a little before it falls and so beats standing); it also fires in a healthy
-    /// search's early noise-free generations, where every genome may fall (evolve/README.md).
-    /// 0: off. These restarts are not IPOP's and do not count against `max_restarts`.
+    /// walks a little before it falls and so beats standing). 0: off. These restarts are
+    /// not IPOP's and do not count against `max_restarts`.
     pub fall_restart_generations: u64,
 }
 
@@ -171,9 +170,7 @@ pub struct FitnessConfig {
     /// with the torso heading at the end of the episode and 45° the path limit (0: the
     /// paper's fitness alone; 1: a gait that ends turned by the limit scores nothing). The
     /// weight grows in over `episode_ramp_generations` after the noise-free generations
-    /// ([`Config::heading_weight`]) and applies in full to the final choice. An open-loop
-    /// gait that turns slowly leaves a 120 s path although it keeps its line for the
-    /// length of an evolution episode.
+    /// ([`Config::heading_weight`]) and applies in full to the final choice.
     pub heading_weight: f64,
     /// The first this many generations are noise-free: one episode per genome without
     /// noise (a noise-free episode does not depend on its seed). Without noise the search
@@ -184,9 +181,8 @@ pub struct FitnessConfig {
     pub quiet_generations: u64,
     /// Episode length in the noisy generations after `quiet_generations`, simulated
     /// seconds (0: the episode schedule's length, as in the noise-free ones; an error
-    /// with no noise-free generations). Longer episodes let the noisy search see the
-    /// falls and drifts that come after the schedule's episode length; the fast
-    /// noise-free gaits have them.
+    /// with no noise-free generations). Longer episodes let the noisy search see falls and
+    /// drifts that come after the schedule's episode length.
     pub noisy_episode_s: f64,
     /// The noisy generations' episodes end at a fall only, not at the path's edge (the
     /// final choice's do so by default, `select.falls_only`): their fitness is the
@@ -200,19 +196,15 @@ pub struct FitnessConfig {
     pub fall_weight: f64,
     /// Harder pushes: the force of every push in the search's noisy episodes and in the
     /// final choice's is this many times the noise level's (1: as `noise` says; the
-    /// validation keeps `validate.noise` as it is). Under paper noise most fast gaits
-    /// stand in most episodes, so the search rarely sees their falls; under 1.5 times its
-    /// pushes the unsteady ones fall. Measured on seed 5 (evolve/README.md): 1.5 made the
-    /// fast gaits steadier at the paper's pushes, though not steady on every seed; 2 was
-    /// too hard for the search.
+    /// validation keeps `validate.noise` as it is), so that the search sees the falls of
+    /// gaits that would stand most of the paper's pushes.
     pub push_scale: f64,
     /// A target speed, m/s (0: off). In the noisy generations an episode's fitness is at
     /// most this speed times the seconds it lasted, `min(f, cap · survived)`: speed
     /// beyond the cap earns nothing, so among gaits that reach it only lasting longer
     /// (not falling, not leaving the path) ranks higher, which is the shape of the target
     /// "120 s without a fall at ≥ v". Noise-free generations are not capped: they find
-    /// the gait. Measured on seed 5 with `push_scale = 1.5` and 0.17 m/s
-    /// (evolve/README.md): the gaits kept their 0.18 m/s and fell more often, so it is off.
+    /// the gait.
     pub speed_cap_mps: f64,
 }
 
@@ -627,7 +619,7 @@ const DEFAULT_CONFIG_DOC: &str = r#"# evolve configuration. Every key is optiona
 
 [run]
 seed = 1               # master seed; every random number derives from it
-generations = 320      # generations to run (about 40 min on 2 cores; a first walker in minutes)
+generations = 320      # generations to run
 max_evaluations = 0    # stop after this many episodes (0 = no limit)
 threads = 0            # local evaluator threads (0 = one per core); results do not depend on it
 
@@ -648,8 +640,7 @@ min_sigma = 1e-6       # lower bound of the step
 [cmaes]
 sigma0 = 0.1                 # initial step size
 oscillator_scale = 0.1       # initial spread of the 4 oscillator weights relative to the rest
-max_restarts = 0             # IPOP restarts (each doubles the population); none for walking:
-                             # within an hour a fresh search never overtook the walker it replaced
+max_restarts = 0             # IPOP restarts (each doubles the population)
 tol_x = 1e-9                 # restart when the search distribution is this narrow
 stagnation_generations = 100 # restart when the median fitness stopped rising over this many generations
 restart_from = "start"       # a restart begins at the start ("start") or at the mean reached ("mean")
