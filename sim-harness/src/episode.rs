@@ -401,7 +401,7 @@ fn spread(rng: &mut ChaCha8Rng, rel: f32) -> f32 {
 }
 
 /// Independent random streams of an episode seed: servo spread, pushes, floor.
-fn stream(seed: u64, k: u64) -> ChaCha8Rng {
+pub(crate) fn stream(seed: u64, k: u64) -> ChaCha8Rng {
     // splitmix64 of (seed, k): distinct seeds for the streams of one episode.
     let mut z = seed ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);

@@ -6,10 +6,12 @@ pub mod episode;
 pub mod filmstrip;
 pub mod gaits;
 pub mod model;
+pub mod randomize;
 pub mod record;
 pub mod rig;
 pub mod serve;
 pub mod servo;
+pub mod transfer;
 pub mod world;
 
 pub use episode::{
@@ -17,7 +19,9 @@ pub use episode::{
     SimError, all_survived, run_episode, run_episode_recorded, run_episodes,
 };
 pub use model::{ModelError, RobotModel};
+pub use randomize::Randomization;
 pub use record::Recording;
 pub use serve::{ServePhase, SimPlant};
 pub use servo::{Ax12, Ax12Params, Ax12Registers};
-pub use world::{SimConfig, World, WorldError};
+pub use transfer::{Condition, TransferMatrix, default_conditions, run_matrix};
+pub use world::{ServoModel, SimConfig, World, WorldError};

@@ -9,6 +9,8 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use controller::Genome;
 use rand_core::SeedableRng;
+mod cmd_transfer;
+
 use sim_harness::{
     AbortThresholds, Episode, EpisodeConfig, Metrics, NoiseLevel, Recording, SimConfig,
     all_survived, filmstrip, run_episode, run_episode_recorded, run_episodes,
@@ -64,6 +66,16 @@ enum Command {
     /// same --speedup: both sides scale time by it.
     #[command(verbatim_doc_comment)]
     Serve(ServeArgs),
+    /// The transfer matrix: one genome on many robots (noise, backlash, supply, floor, ...),
+    /// each row over the same seeds.
+    ///
+    /// Rows are the README's default conditions or a TOML file's `[[condition]]` tables
+    /// (--conditions, nominal first). Each row: seeds with no fall, seeds that kept the path,
+    /// mean speed, speed retained against the nominal row, and whether the row met its target.
+    /// Prints a Markdown table (with --json, the whole matrix as JSON). Exit code 1 when a
+    /// judged row missed its target.
+    #[command(verbatim_doc_comment)]
+    Transfer(cmd_transfer::TransferArgs),
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -166,6 +178,29 @@ struct SimArgs {
     /// `fitness.push_scale`.
     #[arg(long, value_name = "K", default_value_t = 1.0, value_parser = push_scale, allow_hyphen_values = true)]
     push_scale: f32,
+    /// The servo model: the AX-12 (compliance, motor limits, backlash) or an ideal stiff
+    /// position servo close to the paper's ODE model (no backlash, no torque-speed limit).
+    #[arg(long, value_enum, default_value = "ax12")]
+    servo: Servo,
+}
+
+/// `--servo`.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum Servo {
+    /// The AX-12 model (the default).
+    Ax12,
+    /// An ideal position servo: no backlash, no torque-speed limit, no friction, a stiff
+    /// critically damped spring to the goal (sim_harness::world::ServoModel::Ideal).
+    Ideal,
+}
+
+impl From<Servo> for sim_harness::ServoModel {
+    fn from(s: Servo) -> Self {
+        match s {
+            Servo::Ax12 => sim_harness::ServoModel::Ax12,
+            Servo::Ideal => sim_harness::ServoModel::Ideal,
+        }
+    }
 }
 
 /// `--push-scale`: a finite factor in [0, 10].
@@ -189,6 +224,7 @@ impl SimArgs {
         c.sim.floor_friction = self.friction;
         c.sim.implicit_compliance = self.implicit_compliance;
         c.sim.compliance_slope = self.compliance_slope;
+        c.sim.servo = self.servo.into();
         c.abort.max_lateral_m = self.max_lateral_m;
         c.abort.max_heading_rad = self.max_heading_deg.to_radians();
         c
@@ -316,6 +352,7 @@ fn main() -> ExitCode {
         Command::Filmstrip(a) => cmd_filmstrip(a),
         Command::Bench(a) => cmd_bench(a),
         Command::Serve(a) => cmd_serve(a),
+        Command::Transfer(a) => cmd_transfer::cmd_transfer(a),
     };
     match r {
         Ok(code) => code,
@@ -328,13 +365,13 @@ fn main() -> ExitCode {
 
 /// Writes `bytes` to `path` through a temporary file and a rename, so a kill never leaves
 /// a half-written file.
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = tmp_path(path);
     std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("cannot rename to {}", path.display()))
 }
 
-fn tmp_path(path: &Path) -> PathBuf {
+pub(crate) fn tmp_path(path: &Path) -> PathBuf {
     let mut name = path
         .file_name()
         .map(|n| n.to_os_string())

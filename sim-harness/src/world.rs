@@ -80,7 +80,36 @@ pub struct SimConfig {
     /// on the robot. Default 32, the factory value; the e-manual's 7 levels (2 … 128,
     /// [`crate::servo::effective_slope`]), smaller is stiffer.
     pub compliance_slope: u8,
+    /// The servo model: the AX-12 (default) or the ideal servo of the paper's simpler
+    /// simulation (see [`ServoModel::Ideal`]).
+    pub servo: ServoModel,
+    /// The torso's mass (and its inertia with it) times this factor; 1 is the URDF's. For
+    /// a robot carrying a battery or a board the URDF does not know.
+    pub torso_mass_scale: f32,
+    /// The torso's centre of mass moved by this much in the torso frame, m (x forward, y
+    /// left, z up); zero is the URDF's.
+    pub torso_com_offset_m: [f32; 3],
 }
+
+/// Which servo drives the joints.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ServoModel {
+    /// The AX-12 of [`crate::servo`]: firmware compliance, DC motor through the gear
+    /// (torque–speed limit), Coulomb and viscous friction, backlash.
+    #[default]
+    Ax12,
+    /// An ideal position servo, close to what the paper's ODE model had: no backlash, no
+    /// torque or speed limit, no friction, no rotor inertia; each joint is a stiff
+    /// implicit spring of [`IDEAL_STIFFNESS_NM_PER_RAD`] to its goal, critically damped
+    /// for the joint's own inertia at the start pose. The goal is still the bus's tick.
+    Ideal,
+}
+
+/// The ideal servo's position gain, N·m/rad: eleven times the AX-12's at the factory
+/// compliance slope (≈ 9 N·m/rad, the module docs), so a 2.2 kg robot's weight on a
+/// 0.1 m lever (2.2 N·m) bends a joint by 1.3° only. Our choice; the paper does not give
+/// its ODE servo's gains.
+pub const IDEAL_STIFFNESS_NM_PER_RAD: f32 = 100.0;
 
 impl Default for SimConfig {
     fn default() -> Self {
@@ -98,6 +127,9 @@ impl Default for SimConfig {
             gravity_z: -9.81,
             implicit_compliance: false,
             compliance_slope: Ax12Registers::default().cw_compliance_slope,
+            servo: ServoModel::Ax12,
+            torso_mass_scale: 1.0,
+            torso_com_offset_m: [0.0; 3],
         }
     }
 }
@@ -175,6 +207,16 @@ impl SimConfig {
             self.gravity_z.is_finite() && self.gravity_z.abs() <= 100.0,
             "gravity must be finite",
         )?;
+        ok(
+            self.torso_mass_scale.is_finite() && (0.25..=4.0).contains(&self.torso_mass_scale),
+            "torso mass scale must be in [0.25, 4]",
+        )?;
+        ok(
+            self.torso_com_offset_m
+                .iter()
+                .all(|c| c.is_finite() && c.abs() <= 0.05),
+            "torso centre-of-mass offset must be within ±0.05 m",
+        )?;
         if let Some(r) = self.rough_floor {
             ok(
                 r.amplitude_m.is_finite() && (0.0..=0.05).contains(&r.amplitude_m),
@@ -219,6 +261,8 @@ struct JointRt {
     impulse_torque: f32,
     /// The compliance slope as an implicit spring this step: (stiffness N·m/rad, rest rad).
     spring: (f32, f32),
+    /// The ideal servo's damping, N·m·s/rad (0 with the AX-12).
+    ideal_damping: f32,
 }
 
 /// A world: floor, robot, servos and a bus queue. Built per episode; not shared between
@@ -296,6 +340,11 @@ impl World {
         let mut urdf = model.urdf.clone();
         let lift = -model.zero_pose_lowest_point() + clearance_m;
         urdf.append_transform(&Pose::from_translation(Vector::new(0.0, 0.0, lift)));
+        scale_torso(
+            &mut urdf.links[model.root_link()].body,
+            cfg.torso_mass_scale,
+            cfg.torso_com_offset_m,
+        );
         if fixed_root {
             let r = model.root_link();
             urdf.links[r]
@@ -355,12 +404,25 @@ impl World {
                 tau_applied: 0.0,
                 impulse_torque: 0.0,
                 spring: (0.0, 0.0),
+                ideal_damping: 0.0,
             });
         }
         let servos: Vec<Ax12> = params
             .iter()
             .map(|p| {
-                let mut s = Ax12::new(*p, 0.0);
+                let p = match cfg.servo {
+                    ServoModel::Ax12 => *p,
+                    // No gear play, rotor or friction; the motor constants stay for the
+                    // register model but drive nothing (World::step).
+                    ServoModel::Ideal => Ax12Params {
+                        backlash_rad: 0.0,
+                        armature_kgm2: 0.0,
+                        coulomb_nm: 0.0,
+                        viscous_nms: 0.0,
+                        ..*p
+                    },
+                };
+                let mut s = Ax12::new(p, 0.0);
                 s.registers.cw_compliance_slope = cfg.compliance_slope;
                 s.registers.ccw_compliance_slope = cfg.compliance_slope;
                 s
@@ -425,6 +487,15 @@ impl World {
     }
 
     fn init_multibody(&mut self) -> Result<(), WorldError> {
+        if self.cfg.servo == ServoModel::Ideal {
+            // The ideal servo's damping needs each joint's inertia now; rapier would compute
+            // the links' mass properties only at the first step. (Not done for the AX-12,
+            // whose results stay bit for bit as before.)
+            let colliders = &self.colliders;
+            for (_, rb) in self.bodies.iter_mut() {
+                rb.recompute_mass_properties_from_colliders(colliders);
+            }
+        }
         let armatures: Vec<f32> = self.servos.iter().map(|s| s.params.armature_kgm2).collect();
         let link_ids: Vec<usize> = self.joints.iter().map(|j| j.link_id).collect();
         let bodies = &self.bodies;
@@ -451,10 +522,15 @@ impl World {
             mb.armature_mut()[d] = a;
         }
         let inv = mb.dof_inverse_inertia(bodies);
+        let ideal = self.cfg.servo == ServoModel::Ideal;
         for (k, j) in self.joints.iter_mut().enumerate() {
             j.dof = dofs[k];
             let total = 1.0 / inv[j.dof].max(1e-12);
             j.i_link = (total - armatures[k]).max(1e-6);
+            if ideal {
+                // Critical damping of the joint's own inertia on the ideal spring.
+                j.ideal_damping = 2.0 * (IDEAL_STIFFNESS_NM_PER_RAD * j.i_link).sqrt();
+            }
         }
         self.apply_implicit_terms();
         Ok(())
@@ -467,7 +543,14 @@ impl World {
             .iter()
             .zip(&self.servos)
             .map(|(j, s)| {
-                if j.gear.engaged {
+                if j.ideal_damping > 0.0 {
+                    let d = if s.registers.torque_enable {
+                        j.ideal_damping
+                    } else {
+                        0.0
+                    };
+                    (j.dof, 0.0, d, 0.0)
+                } else if j.gear.engaged {
                     let emf = if s.registers.torque_enable {
                         s.params.back_emf_damping()
                     } else {
@@ -727,6 +810,27 @@ impl World {
             let tau = s.drive_torque();
             let full = p.drive_torque(1.0);
             let gain = s.duty_gain_per_rad();
+            if j.ideal_damping > 0.0 {
+                // The ideal servo: an implicit spring to the goal, nothing explicit.
+                let (q, v) = states[k];
+                let on = s.registers.torque_enable;
+                let stiffness = if on { IDEAL_STIFFNESS_NM_PER_RAD } else { 0.0 };
+                let goal = s.registers.goal_rad();
+                j.spring = (stiffness, goal);
+                j.tau_applied = 0.0;
+                j.qdot_before = v;
+                let tau = stiffness * (goal - q) - if on { j.ideal_damping * v } else { 0.0 };
+                if let Some(rot) = self.bodies.get(j.child).map(|b| *b.rotation()) {
+                    if let Some(b) = self.bodies.get_mut(j.child) {
+                        b.add_torque(rot * j.axis * self.joint_loads[k], false);
+                    }
+                }
+                // Mechanical power drawn (an ideal servo has no electrical model).
+                self.energy_j += f64::from((tau * v).max(0.0) * dt);
+                self.abs_torque_sum += f64::from(tau.abs());
+                self.servo_updates += 1;
+                continue;
+            }
             j.spring = if j.gear.engaged && self.cfg.implicit_compliance && gain > 0.0 && full > 0.0
             {
                 // duty(q) = duty₀ − gain·(q − q₀) as rapier's implicit spring k·(rest − q).
@@ -891,6 +995,28 @@ impl World {
             }
         }
     }
+}
+
+/// Scales the mass and inertia of `body` (a URDF link's, its mass properties all in its
+/// additional mass, the colliders having none) by `k` and moves its centre of mass by
+/// `offset` in its own frame. `k = 1` and a zero offset leave it as it is.
+fn scale_torso(body: &mut RigidBody, k: f32, offset: [f32; 3]) {
+    if k == 1.0 && offset == [0.0; 3] {
+        return;
+    }
+    let Some(add) = body.mass_properties().additional_local_mprops.as_deref() else {
+        return;
+    };
+    let RigidBodyAdditionalMassProps::MassProps(mp) = *add else {
+        return;
+    };
+    let scaled = MassProperties::with_principal_inertia_frame(
+        mp.local_com + Vector::new(offset[0], offset[1], offset[2]),
+        mp.mass() * k,
+        mp.principal_inertia() * k,
+        mp.principal_inertia_local_frame,
+    );
+    body.set_additional_mass_properties(scaled, false);
 }
 
 fn rough_floor(r: RoughFloor, friction: f32, groups: InteractionGroups) -> Collider {

@@ -1,0 +1,153 @@
+//! `sim-harness transfer`: the transfer matrix of one genome ([`sim_harness::transfer`]).
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use sim_harness::transfer::{
+    check_conditions, default_conditions, nominal_config, parse_conditions, run_matrix,
+};
+use sim_harness::{AbortThresholds, SimConfig};
+
+use super::{GenomeSource, Servo, push_scale, tmp_path, write_atomic};
+
+#[derive(Args, Debug)]
+pub(crate) struct TransferArgs {
+    #[command(flatten)]
+    genome: GenomeSource,
+    /// Seeds per row; every row runs the same ones.
+    #[arg(long, value_name = "N", default_value_t = 20)]
+    seeds: u64,
+    /// First seed; seeds are FIRST..FIRST+N.
+    #[arg(long, value_name = "S", default_value_t = 0)]
+    first_seed: u64,
+    /// Seconds per episode; the paper's criterion is 120.
+    #[arg(long, value_name = "S", default_value_t = 120.0)]
+    seconds: f64,
+    /// Time to adopt the starting pose before the run, s.
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    settle: f64,
+    /// Worker threads (default: all cores); the matrix does not depend on it.
+    #[arg(long, value_name = "N")]
+    threads: Option<usize>,
+    /// The rows: a TOML file of `[[condition]]` tables, nominal first (default: the
+    /// README's 16 rows).
+    #[arg(long, value_name = "FILE")]
+    conditions: Option<PathBuf>,
+    /// Nominal gear backlash, degrees (rows may replace it).
+    #[arg(long, value_name = "DEG", default_value_t = sim_harness::world::DEFAULT_BACKLASH_DEG)]
+    backlash_deg: f32,
+    /// Nominal compliance slope of every servo (rows may replace it).
+    #[arg(long, value_name = "N", default_value_t = SimConfig::default().compliance_slope)]
+    compliance_slope: u8,
+    /// Nominal push scale (rows multiply it).
+    #[arg(long, value_name = "K", default_value_t = 1.0, value_parser = push_scale)]
+    push_scale: f32,
+    /// Nominal servo model (rows may replace it).
+    #[arg(long, value_enum, default_value = "ax12")]
+    servo: Servo,
+    /// Print the whole matrix (every episode's metrics) as one JSON object instead of the
+    /// Markdown table.
+    #[arg(long)]
+    json: bool,
+    /// Also write the matrix as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// Draw the heat map (rows: conditions; columns: no fall, kept the path, speed
+    /// retained) to this PNG.
+    #[arg(long, value_name = "FILE")]
+    png: Option<PathBuf>,
+    /// Write the Markdown table to this file.
+    #[arg(long, value_name = "FILE")]
+    md: Option<PathBuf>,
+}
+
+pub(crate) fn cmd_transfer(a: TransferArgs) -> Result<ExitCode> {
+    let genome = a.genome.load()?;
+    if a.seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    let conditions = match &a.conditions {
+        None => default_conditions(),
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read {}", p.display()))?;
+            parse_conditions(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
+        }
+    };
+    let mut nominal = nominal_config(a.seconds);
+    nominal.settle_s = a.settle;
+    nominal.sim.backlash_rad = a.backlash_deg.to_radians();
+    nominal.sim.compliance_slope = a.compliance_slope;
+    nominal.sim.servo = a.servo.into();
+    nominal.noise = nominal.noise.with_push_scale(a.push_scale);
+    check_conditions(&conditions, &nominal, &genome)?;
+    let seeds: Vec<u64> = (a.first_seed..a.first_seed.saturating_add(a.seeds)).collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()?;
+    let total = conditions.len() * seeds.len();
+    let done = AtomicU64::new(0);
+    let matrix = pool.install(|| {
+        run_matrix(
+            &genome,
+            &nominal,
+            &conditions,
+            &seeds,
+            &AbortThresholds::default(),
+            || {
+                let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+                if !a.json {
+                    eprint!("\r{n}/{total} episodes");
+                    let _ = std::io::stderr().flush();
+                }
+            },
+        )
+    })?;
+    if !a.json {
+        eprintln!();
+    }
+    let json = serde_json::to_string(&matrix)?;
+    if let Some(p) = &a.out {
+        write_atomic(p, json.as_bytes())?;
+    }
+    let md = matrix.markdown();
+    if let Some(p) = &a.md {
+        write_atomic(p, md.as_bytes())?;
+    }
+    if let Some(p) = &a.png {
+        let tmp = tmp_path(p).with_extension("tmp.png");
+        let title = match &a.genome.genome {
+            Some(g) => format!("transfer matrix of {}", g.display()),
+            None => "transfer matrix".to_string(),
+        };
+        matrix
+            .draw_png(&tmp, &title)
+            .map_err(|e| anyhow::anyhow!("cannot draw {}: {e}", p.display()))?;
+        std::fs::rename(&tmp, p).with_context(|| format!("cannot rename to {}", p.display()))?;
+    }
+    if a.json {
+        println!("{json}");
+    } else {
+        print!("{md}");
+        println!(
+            "verdict: {} (seeds {}..{}, {} s)",
+            if matrix.passed {
+                "every judged row met its target"
+            } else {
+                "a judged row missed its target"
+            },
+            a.first_seed,
+            a.first_seed + a.seeds,
+            a.seconds
+        );
+    }
+    Ok(if matrix.passed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
