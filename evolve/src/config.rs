@@ -62,6 +62,13 @@ pub struct Config {
     pub select: SelectConfig,
     /// The robustness check of the best genome at the end.
     pub validate: ValidateConfig,
+    /// Domain randomisation: ranges of robot and floor settings, one draw per noisy
+    /// episode (search and final choice) from that episode's seed
+    /// ([`sim_harness::Randomization`]: `backlash_deg`, `supply_v`, `friction`,
+    /// `servo_spread`, `extra_latency_ms`, `torso_mass_scale`, `torso_com_offset_mm`,
+    /// `push_scale` as `[lo, hi]`; `compliance_slope` as `[lo, hi]` of the e-manual's
+    /// levels). Empty (the default): every episode has the one robot of `[fitness]`.
+    pub randomize: sim_harness::Randomization,
 }
 
 /// `[run]`
@@ -251,6 +258,11 @@ pub struct ValidateConfig {
     /// `false`: leaving the path (0.5 m sideways or 45° of heading) fails too, as in
     /// `sim-harness validate` without `--max-lateral-m inf --max-heading-deg inf`.
     pub falls_only: bool,
+    /// Seeds per row of the transfer matrix run after the check (sim-harness's default
+    /// conditions, `validate.seconds` each, on seeds of their own): it writes
+    /// `transfer.json` and `transfer.png`, and its verdict becomes the validation's.
+    /// 0: no matrix, the check alone decides. Each seed costs 16 episodes.
+    pub transfer_seeds: usize,
 }
 
 impl Default for RunConfig {
@@ -311,6 +323,8 @@ pub struct Robot {
     pub backlash_deg: f64,
     /// CW and CCW Compliance Slope written to every servo (registers 28, 29).
     pub compliance_slope: u8,
+    /// The ranges each noisy episode's robot is drawn from (`[randomize]`; empty: none).
+    pub randomize: sim_harness::Randomization,
 }
 
 impl Default for Robot {
@@ -319,16 +333,28 @@ impl Default for Robot {
         Robot {
             backlash_deg: f64::from(sim_harness::world::DEFAULT_BACKLASH_DEG),
             compliance_slope: sim_harness::SimConfig::default().compliance_slope,
+            randomize: sim_harness::Randomization::default(),
         }
     }
 }
 
 impl FitnessConfig {
-    /// The robot these settings describe.
+    /// The robot these settings describe, not randomised.
     pub fn robot(&self) -> Robot {
         Robot {
             backlash_deg: self.backlash_deg,
             compliance_slope: self.compliance_slope,
+            randomize: sim_harness::Randomization::default(),
+        }
+    }
+}
+
+impl Config {
+    /// The run's robot: `[fitness]`'s, randomised by `[randomize]`.
+    pub fn robot(&self) -> Robot {
+        Robot {
+            randomize: self.randomize,
+            ..self.fitness.robot()
         }
     }
 }
@@ -375,6 +401,7 @@ impl Default for ValidateConfig {
             seconds: 120.0,
             noise: Noise::Paper,
             falls_only: true,
+            transfer_seeds: 0,
         }
     }
 }
@@ -557,6 +584,18 @@ impl Config {
         check_f64("select.seconds", self.select.seconds, 0.1, 36_000.0)?;
         check_int("validate.seeds", self.validate.seeds, 1, 1000)?;
         check_f64("validate.seconds", self.validate.seconds, 0.1, 36_000.0)?;
+        check_int(
+            "validate.transfer_seeds",
+            self.validate.transfer_seeds,
+            0,
+            1000,
+        )?;
+        if let Err(e) = self.randomize.validate() {
+            return Err(ConfigError::Range {
+                key: e.key,
+                message: format!("randomize.{}: {}", e.key, e.reason),
+            });
+        }
         Ok(())
     }
 
@@ -700,6 +739,13 @@ seconds = 120.0              # per seed; the paper's criterion is 120 s without 
 noise = "paper"
 falls_only = true            # only a fall fails a seed (the paper's criterion); the episodes run on
                              # past the path's edge (false: leaving the path fails too)
+transfer_seeds = 0           # seeds per row of sim-harness's transfer matrix after the check (0: none);
+                             # writes transfer.json/.md/.png, and its verdict is the validation's
+
+[randomize]                  # domain randomisation: each noisy episode's robot drawn from its seed;
+                             # empty: none. Keys, all optional, [lo, hi]: backlash_deg, supply_v,
+                             # friction, servo_spread, extra_latency_ms, torso_mass_scale, push_scale,
+                             # compliance_slope (of the levels 2..128); torso_com_offset_mm = max (x, y)
 "#;
 
 #[cfg(test)]
@@ -715,6 +761,21 @@ mod tests {
         assert_eq!(Config::from_toml("").unwrap(), Config::default());
         let round = Config::from_toml(&Config::default().to_toml()).unwrap();
         assert_eq!(round, Config::default());
+    }
+
+    #[test]
+    fn the_randomize_table_parses_and_its_errors_name_the_key() {
+        let c = Config::from_toml(
+            "[randomize]\nbacklash_deg = [0.5, 3.0]\ncompliance_slope = [16, 64]\n",
+        )
+        .unwrap();
+        assert_eq!(c.randomize.backlash_deg, Some([0.5, 3.0]));
+        assert_eq!(c.robot().randomize, c.randomize);
+        assert!(c.fitness.robot().randomize.is_empty());
+        let e = Config::from_toml("[randomize]\nbacklash = [0.5, 3.0]\n").unwrap_err();
+        assert!(e.to_string().contains("backlash"), "{e}");
+        let e = Config::from_toml("[randomize]\nfriction = [1.0, 0.2]\n").unwrap_err();
+        assert!(e.to_string().contains("randomize.friction"), "{e}");
     }
 
     #[test]

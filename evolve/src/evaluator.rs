@@ -31,7 +31,7 @@ impl Problem {
         match c.search.problem {
             ProblemKind::Walk => Problem::Walk {
                 noise: c.fitness.noise,
-                robot: c.fitness.robot(),
+                robot: c.robot(),
                 push_scale: c.fitness.push_scale,
             },
             ProblemKind::Sphere => Problem::Sphere,

@@ -398,13 +398,45 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
                 }
             );
         }
-        let v = validate(
+        let mut v = validate(
             g,
             &config.validate,
             config.fitness.robot(),
             config.run.seed,
             evaluator.pool(),
         )?;
+        if config.validate.transfer_seeds > 0 {
+            if human {
+                eprintln!(
+                    "evolve: the transfer matrix: {} conditions x {} seeds x {} s",
+                    sim_harness::default_conditions().len(),
+                    config.validate.transfer_seeds,
+                    config.validate.seconds
+                );
+            }
+            let m = evolve::validate::transfer(
+                g,
+                &config.validate,
+                config.fitness.robot(),
+                config.run.seed,
+                evaluator.pool(),
+                &mut v,
+            )?;
+            write_atomic(
+                &dir.join("transfer.json"),
+                serde_json::to_string(&m)?.as_bytes(),
+            )?;
+            write_atomic(&dir.join("transfer.md"), m.markdown().as_bytes())?;
+            let png = dir.join("transfer.png");
+            let tmp = dir.join("transfer.tmp.png");
+            m.draw_png(
+                &tmp,
+                &format!("transfer matrix of {}", dir.join("best.json").display()),
+            )
+            .map_err(|e| anyhow::anyhow!("cannot draw {}: {e}", png.display()))?;
+            std::fs::rename(&tmp, &png)
+                .with_context(|| format!("cannot rename to {}", png.display()))?;
+        }
         write_atomic(
             &dir.join("validation.json"),
             serde_json::to_string_pretty(&v)?.as_bytes(),

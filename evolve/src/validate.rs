@@ -31,6 +31,24 @@ pub struct Validation {
     pub mean_speed_mps: f64,
     /// Smallest distance over the seeds, m.
     pub min_distance_m: f64,
+    /// The transfer matrix's verdict, when it ran (`validate.transfer_seeds` > 0): then
+    /// `passed` is the matrix's, and this keeps the check's own as well.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transfer: Option<TransferVerdict>,
+}
+
+/// What `validation.json` keeps of the transfer matrix (the whole of it is
+/// `transfer.json`).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct TransferVerdict {
+    /// Every judged row met its target.
+    pub passed: bool,
+    /// The check's own verdict (every seed of `validate.seeds` walked the time).
+    pub check_passed: bool,
+    /// The matrix's seeds (the same for every row).
+    pub seeds: Vec<u64>,
+    /// The judged rows that missed their target.
+    pub missed: Vec<String>,
 }
 
 impl Validation {
@@ -57,8 +75,20 @@ impl Validation {
                 count(|a| a.is_some_and(AbortReason::is_path_loss))
             )
         };
+        let transfer = match &self.transfer {
+            None => String::new(),
+            Some(t) if t.missed.is_empty() => format!(
+                "; transfer matrix ({} seeds a row): every judged row met its target",
+                t.seeds.len()
+            ),
+            Some(t) => format!(
+                "; transfer matrix ({} seeds a row) missed: {}",
+                t.seeds.len(),
+                t.missed.join(", ")
+            ),
+        };
         format!(
-            "{}: {} of {} seeds walked the {} s ({} fell, {path}{}); mean speed {:.3} m/s, shortest distance {:.2} m",
+            "{}: {} of {} seeds walked the {} s ({} fell, {path}{}); mean speed {:.3} m/s, shortest distance {:.2} m{transfer}",
             if self.passed { "PASSED" } else { "FAILED" },
             count(|a| a.is_none()),
             self.episodes.len(),
@@ -117,7 +147,63 @@ pub fn validate(
             .fold(f64::INFINITY, f64::min),
         seeds,
         episodes,
+        transfer: None,
     })
+}
+
+/// Seeds of the transfer matrix: from the run seed, in a stream of their own, apart from
+/// the search's, the final choice's and the check's.
+pub fn transfer_seeds(run_seed: u64, n: usize) -> Vec<u64> {
+    (0..n as u64)
+        .map(|k| derive_seed(run_seed, u64::MAX - 1, u64::MAX, k))
+        .collect()
+}
+
+/// The nominal episode of the run's transfer matrix: sim-harness's (falls only, the path
+/// watched) with `validate.noise`, `validate.seconds` and the run's nominal robot.
+pub fn transfer_nominal(cfg: &ValidateConfig, robot: Robot) -> EpisodeConfig {
+    let mut ep = sim_harness::transfer::nominal_config(cfg.seconds);
+    let robot_ep = episode_config(cfg.noise, robot, cfg.seconds);
+    ep.noise = robot_ep.noise;
+    ep.sim = robot_ep.sim;
+    ep
+}
+
+/// Runs the transfer matrix (sim-harness's default conditions) on `pool`'s threads, on
+/// `validate.transfer_seeds` seeds of [`transfer_seeds`], and folds its verdict into `v`.
+pub fn transfer(
+    genome: &Genome,
+    cfg: &ValidateConfig,
+    robot: Robot,
+    run_seed: u64,
+    pool: &rayon::ThreadPool,
+    v: &mut Validation,
+) -> Result<sim_harness::TransferMatrix, sim_harness::SimError> {
+    let seeds = transfer_seeds(run_seed, cfg.transfer_seeds);
+    let nominal = transfer_nominal(cfg, robot);
+    let m = pool.install(|| {
+        sim_harness::run_matrix(
+            genome,
+            &nominal,
+            &sim_harness::default_conditions(),
+            &seeds,
+            &sim_harness::AbortThresholds::default(),
+            || (),
+        )
+    })?;
+    v.transfer = Some(TransferVerdict {
+        passed: m.passed,
+        check_passed: v.passed,
+        seeds,
+        missed: m
+            .rows
+            .iter()
+            .filter(|r| !r.passed)
+            .map(|r| r.condition.name.clone())
+            .collect(),
+    });
+    v.passed = m.passed;
+    Ok(m)
 }
 
 #[cfg(test)]
@@ -153,6 +239,50 @@ mod tests {
     }
 
     #[test]
+    fn the_transfer_matrix_decides_the_verdict_on_seeds_of_its_own() {
+        let genome = Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+        let cfg = ValidateConfig {
+            seeds: 1,
+            seconds: 1.0,
+            transfer_seeds: 1,
+            ..ValidateConfig::default()
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let mut v = validate(&genome, &cfg, Robot::default(), 5, &pool).unwrap();
+        // A 1 s walk stands, but it is far below the nominal row's 0.20 m/s.
+        assert!(v.passed);
+        let m = transfer(&genome, &cfg, Robot::default(), 5, &pool, &mut v).unwrap();
+        let t = v.transfer.clone().unwrap();
+        assert_eq!(t.seeds, transfer_seeds(5, 1));
+        assert!(!t.seeds.iter().any(|s| v.seeds.contains(s)));
+        assert!(t.check_passed);
+        assert!(!m.passed && !v.passed);
+        let missed: Vec<String> = m
+            .rows
+            .iter()
+            .filter(|r| !r.passed)
+            .map(|r| r.condition.name.clone())
+            .collect();
+        assert_eq!(t.missed, missed);
+        assert_eq!(t.missed[0], "nominal (paper noise)");
+        assert_eq!(m.rows.len(), sim_harness::default_conditions().len());
+        assert!(
+            v.summary()
+                .contains("transfer matrix (1 seeds a row) missed: nominal"),
+            "{}",
+            v.summary()
+        );
+        // The matrix's nominal row is the check's robot and noise.
+        assert_eq!(
+            transfer_nominal(&cfg, Robot::default()).sim,
+            validation_config(&cfg, Robot::default()).sim
+        );
+    }
+
+    #[test]
     fn the_summary_tells_falls_from_leaving_the_path() {
         let mut v = Validation {
             passed: false,
@@ -167,6 +297,7 @@ mod tests {
             ],
             mean_speed_mps: 0.1234,
             min_distance_m: 3.456,
+            transfer: None,
         };
         assert_eq!(
             v.summary(),

@@ -18,7 +18,9 @@ pub fn episode_config(noise: NoiseLevel, robot: Robot, duration_s: f64) -> Episo
 
 /// The episode configuration of a job: [`episode_config`] with its pushes' force scaled
 /// by `push_scale` (`fitness.push_scale`), without noise for a quiet job, and without the
-/// path's limits (only a fall ends it) for a falls-only one.
+/// path's limits (only a fall ends it) for a falls-only one. A noisy job's robot is then
+/// drawn from `robot.randomize` with the job's seed (`[randomize]`); a quiet one keeps
+/// the nominal robot, so that it still does not depend on its seed.
 pub fn job_config(job: &Job, noise: NoiseLevel, robot: Robot, push_scale: f64) -> EpisodeConfig {
     let noise = if job.quiet { NoiseLevel::None } else { noise };
     let mut cfg = episode_config(noise, robot, job.episode_s);
@@ -26,7 +28,11 @@ pub fn job_config(job: &Job, noise: NoiseLevel, robot: Robot, push_scale: f64) -
     if job.falls_only {
         without_path_limits(&mut cfg);
     }
-    cfg
+    if job.quiet {
+        cfg
+    } else {
+        robot.randomize.apply(&cfg, job.seed)
+    }
 }
 
 /// Lifts the path's limits (sideways distance and heading) from `cfg`, so that only a
@@ -211,6 +217,41 @@ pub(crate) mod tests {
                 .unwrap()
                 .fitness,
             paper.fitness
+        );
+    }
+
+    #[test]
+    fn a_noisy_jobs_robot_is_drawn_from_its_seed_and_a_quiet_ones_is_not() {
+        let (_, job) = walker_job(3.0);
+        let robot = Robot {
+            randomize: sim_harness::Randomization {
+                backlash_deg: Some([0.5, 3.0]),
+                supply_v: Some([10.5, 12.6]),
+                ..sim_harness::Randomization::default()
+            },
+            ..Robot::default()
+        };
+        let nominal = job_config(&job, NoiseLevel::Paper, Robot::default(), 1.0);
+        let drawn = job_config(&job, NoiseLevel::Paper, robot, 1.0);
+        assert_eq!(drawn, robot.randomize.apply(&nominal, job.seed));
+        assert_ne!(drawn.sim.supply_v, nominal.sim.supply_v);
+        assert_eq!(drawn, job_config(&job, NoiseLevel::Paper, robot, 1.0));
+        let other = Job { seed: 8, ..job };
+        assert_ne!(
+            job_config(&other, NoiseLevel::Paper, robot, 1.0).sim,
+            drawn.sim
+        );
+        let quiet = Job { quiet: true, ..job };
+        assert_eq!(
+            job_config(&quiet, NoiseLevel::Paper, robot, 1.0),
+            job_config(&quiet, NoiseLevel::Paper, Robot::default(), 1.0)
+        );
+        // And the episode runs the drawn robot, the same on every call.
+        let a = episode(&job, NoiseLevel::Paper, robot, 1.0).unwrap();
+        assert_eq!(a, episode(&job, NoiseLevel::Paper, robot, 1.0).unwrap());
+        assert_ne!(
+            a,
+            episode(&job, NoiseLevel::Paper, Robot::default(), 1.0).unwrap()
         );
     }
 

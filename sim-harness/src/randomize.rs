@@ -16,7 +16,7 @@ const RANDOMIZE_STREAM: u64 = 4;
 
 /// Ranges to draw an episode's robot from. Every key is optional; an absent one keeps the
 /// nominal value. `[lo, hi]` ranges are uniform.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Randomization {
     /// Gear backlash of every joint, degrees (then spread per joint by the noise).
@@ -44,9 +44,10 @@ pub struct Randomization {
     /// Every push's force times this.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub push_scale: Option<[f32; 2]>,
-    /// The compliance slope of every servo, one of these register values.
+    /// The compliance slope of every servo: one of the e-manual's levels (2, 4, … 128)
+    /// within `[lo, hi]`, each equally likely.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub compliance_slope: Option<Vec<u8>>,
+    pub compliance_slope: Option<[u8; 2]>,
 }
 
 /// Why a [`Randomization`] cannot be used: the key and what is wrong.
@@ -65,6 +66,13 @@ impl core::fmt::Display for RandomizeError {
 }
 
 impl std::error::Error for RandomizeError {}
+
+/// The e-manual's compliance-slope levels within `[lo, hi]`.
+fn slope_levels([lo, hi]: [u8; 2]) -> impl Iterator<Item = u8> {
+    [2u8, 4, 8, 16, 32, 64, 128]
+        .into_iter()
+        .filter(move |l| (lo..=hi).contains(l))
+}
 
 /// Draws a uniform number in [lo, hi].
 fn draw(rng: &mut impl Rng, [lo, hi]: [f32; 2]) -> f32 {
@@ -109,11 +117,11 @@ impl Randomization {
                 });
             }
         }
-        if let Some(s) = &self.compliance_slope {
-            if s.is_empty() {
+        if let Some(r) = self.compliance_slope {
+            if slope_levels(r).next().is_none() {
                 return Err(RandomizeError {
                     key: "compliance_slope",
-                    reason: "must list at least one value",
+                    reason: "must be [lo, hi] holding one of 2, 4, 8, 16, 32, 64, 128",
                 });
             }
         }
@@ -157,8 +165,11 @@ impl Randomization {
             c.noise = c.noise.with_push_scale(k);
         }
         let pick = rng.next_u32();
-        if let Some(s) = self.compliance_slope.as_deref().filter(|s| !s.is_empty()) {
-            c.sim.compliance_slope = s[pick as usize % s.len()];
+        if let Some(r) = self.compliance_slope {
+            let n = slope_levels(r).count();
+            if let Some(l) = slope_levels(r).nth(pick as usize % n.max(1)) {
+                c.sim.compliance_slope = l;
+            }
         }
         c
     }
@@ -178,7 +189,7 @@ mod tests {
             torso_mass_scale: Some([1.0, 1.15]),
             torso_com_offset_mm: Some(10.0),
             push_scale: Some([1.0, 2.0]),
-            compliance_slope: Some(vec![16, 32, 64]),
+            compliance_slope: Some([16, 64]),
         }
     }
 
@@ -240,7 +251,7 @@ mod tests {
                 .contains("randomize.supply_v")
         );
         let bad = Randomization {
-            compliance_slope: Some(vec![]),
+            compliance_slope: Some([33, 63]),
             ..Randomization::default()
         };
         assert_eq!(bad.validate().unwrap_err().key, "compliance_slope");

@@ -81,7 +81,7 @@ fn a_randomised_episode_is_reproduced_from_its_seed() {
         torso_mass_scale: Some([1.0, 1.15]),
         torso_com_offset_mm: Some(10.0),
         push_scale: Some([1.0, 2.0]),
-        compliance_slope: Some(vec![16, 32, 64]),
+        compliance_slope: Some([16, 64]),
     };
     let g = gaits::marching();
     let nominal = nominal_config(2.0);
