@@ -641,6 +641,23 @@ impl Config {
         }
     }
 
+    /// The simulated seconds one genome of generation `generation` costs: its episodes
+    /// (one in a noise-free generation) times their length. The progress bar measures
+    /// work in these, so its ETA follows the episode-length schedule.
+    pub fn generation_cost_s(&self, generation: u64) -> f64 {
+        let k = if generation < self.fitness.quiet_generations {
+            1
+        } else {
+            self.fitness.seeds_per_genome
+        };
+        k as f64 * self.episode_seconds(generation)
+    }
+
+    /// [`Config::generation_cost_s`] summed over the generations before `generation`.
+    pub fn cost_before_s(&self, generation: u64) -> f64 {
+        (0..generation).map(|g| self.generation_cost_s(g)).sum()
+    }
+
     /// The weight of the final heading in generation `generation`: 0 in the noise-free
     /// generations, then `heading_weight`, grown in linearly over
     /// `episode_ramp_generations` from the first noisy generation (with no noise-free
@@ -776,6 +793,21 @@ mod tests {
         assert!(e.to_string().contains("backlash"), "{e}");
         let e = Config::from_toml("[randomize]\nfriction = [1.0, 0.2]\n").unwrap_err();
         assert!(e.to_string().contains("randomize.friction"), "{e}");
+    }
+
+    #[test]
+    fn the_work_of_a_generation_follows_the_episode_schedule() {
+        let c = Config::default();
+        assert_eq!(c.generation_cost_s(0), 3.0 * 5.0);
+        assert_eq!(c.generation_cost_s(200), 3.0 * 30.0);
+        let all = c.cost_before_s(c.run.generations);
+        // The first tenth of the generations (5-13 s episodes) is about 3 % of the work:
+        // an ETA by generations would be three times too short there.
+        let tenth = c.cost_before_s(c.run.generations / 10) / all;
+        assert!((0.02..0.05).contains(&tenth), "{tenth}");
+        let mut q = Config::default();
+        q.fitness.quiet_generations = 10;
+        assert_eq!(q.generation_cost_s(9), q.episode_seconds(9));
     }
 
     #[test]

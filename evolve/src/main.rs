@@ -286,14 +286,23 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
         }
     }
     let bar = if human {
-        let b = ProgressBar::new(config.run.generations);
+        // The bar counts work (simulated seconds per genome, in tenths), not generations:
+        // the episodes grow over the schedule, and an ETA by generations said 5 min for a
+        // 40 min run (issue 23).
+        let work = |g: u64| (10.0 * config.cost_before_s(g)).round() as u64;
+        let b = ProgressBar::new(work(config.run.generations));
         b.set_style(
             ProgressStyle::with_template(
-                "{bar:30} gen {pos}/{len} | {msg} | {elapsed_precise} ETA {eta_precise}",
+                "{bar:30} {prefix} | {msg} | {elapsed_precise} ETA {eta_precise}",
             )
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
-        b.set_position(run.state().generation);
+        b.set_position(work(run.state().generation));
+        b.set_prefix(format!(
+            "gen {}/{}",
+            run.state().generation,
+            config.run.generations
+        ));
         b
     } else {
         ProgressBar::hidden()
@@ -331,7 +340,12 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
             }
         };
         let rate = (s.evaluations - evals0) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
-        bar.set_position(s.generation + 1);
+        bar.set_position((10.0 * config.cost_before_s(s.generation + 1)).round() as u64);
+        bar.set_prefix(format!(
+            "gen {}/{}",
+            s.generation + 1,
+            config.run.generations
+        ));
         let best = run.state().best.as_ref();
         bar.set_message(format!(
             "best {:.3} m ({:.3} m/s) | gen best {:.3} | {:.1} eval/s | σ {:.3}",
