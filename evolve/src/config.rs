@@ -811,6 +811,16 @@ mod tests {
     }
 
     #[test]
+    fn the_paper_example_is_the_default_and_the_transfer_example_randomises() {
+        let paper = Config::from_toml(include_str!("../examples/paper.toml")).unwrap();
+        assert_eq!(paper, Config::default());
+        let t = Config::from_toml(include_str!("../examples/transfer.toml")).unwrap();
+        assert!(!t.randomize.is_empty());
+        assert_eq!(t.validate.transfer_seeds, 10);
+        assert_eq!(t.randomize.backlash_deg, Some([0.5, 2.5]));
+    }
+
+    #[test]
     fn unknown_keys_are_named() {
         let e = Config::from_toml("[search]\npopulaton = 8\n").unwrap_err();
         assert!(e.to_string().contains("populaton"), "{e}");
