@@ -221,6 +221,11 @@ pub struct FitnessConfig {
     /// the gait. Measured on seed 5 with `push_scale = 1.5` and 0.17 m/s
     /// (evolve/README.md): the gaits kept their 0.18 m/s and fell more often, so it is off.
     pub speed_cap_mps: f64,
+    /// The servo model of every episode: `"ax12"` (the AX-12 model) or `"ideal"` (no
+    /// backlash, no torque-speed limit, stiff position control: close to the paper's ODE
+    /// model; `backlash_deg` is then ignored). The validation and the transfer matrix use it
+    /// too.
+    pub servo: sim_harness::ServoModel,
 }
 
 /// `[select]`
@@ -325,6 +330,9 @@ pub struct Robot {
     pub compliance_slope: u8,
     /// The ranges each noisy episode's robot is drawn from (`[randomize]`; empty: none).
     pub randomize: sim_harness::Randomization,
+    /// The servo model (`fitness.servo`): the AX-12, or the ideal servo of the paper's
+    /// simpler simulation (no backlash, no torque-speed limit), for the fidelity ladder.
+    pub servo: sim_harness::ServoModel,
 }
 
 impl Default for Robot {
@@ -334,6 +342,7 @@ impl Default for Robot {
             backlash_deg: f64::from(sim_harness::world::DEFAULT_BACKLASH_DEG),
             compliance_slope: sim_harness::SimConfig::default().compliance_slope,
             randomize: sim_harness::Randomization::default(),
+            servo: sim_harness::ServoModel::Ax12,
         }
     }
 }
@@ -345,6 +354,7 @@ impl FitnessConfig {
             backlash_deg: self.backlash_deg,
             compliance_slope: self.compliance_slope,
             randomize: sim_harness::Randomization::default(),
+            servo: self.servo,
         }
     }
 }
@@ -378,6 +388,7 @@ impl Default for FitnessConfig {
             fall_weight: 0.0,
             push_scale: 1.0,
             speed_cap_mps: 0.0,
+            servo: sim_harness::ServoModel::Ax12,
         }
     }
 }
@@ -737,6 +748,8 @@ push_scale = 1.0             # the pushes' force in the search's and the final c
                              # episodes, times the noise level's (the validation's stay as set)
 speed_cap_mps = 0.0          # noisy generations: an episode's fitness is at most this speed x
                              # the seconds it lasted, so beyond it only lasting longer pays (0: off)
+servo = "ax12"               # servo model: "ax12", or "ideal" (no backlash, no torque-speed limit,
+                             # stiff position control: close to the paper's ODE model)
 
 [select]
 finalists = 8                # at the end, the run's 8 best distinct genomes, the best of each of

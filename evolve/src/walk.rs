@@ -12,6 +12,7 @@ pub fn episode_config(noise: NoiseLevel, robot: Robot, duration_s: f64) -> Episo
     let mut cfg = EpisodeConfig::with_noise(noise);
     cfg.sim.backlash_rad = (robot.backlash_deg as f32).to_radians();
     cfg.sim.compliance_slope = robot.compliance_slope;
+    cfg.sim.servo = robot.servo;
     cfg.duration_s = duration_s;
     cfg
 }
@@ -245,6 +246,15 @@ pub(crate) mod tests {
         assert_eq!(
             job_config(&quiet, NoiseLevel::Paper, robot, 1.0),
             job_config(&quiet, NoiseLevel::Paper, Robot::default(), 1.0)
+        );
+        // fitness.servo reaches the episode.
+        let ideal = Robot {
+            servo: sim_harness::ServoModel::Ideal,
+            ..Robot::default()
+        };
+        assert_eq!(
+            job_config(&job, NoiseLevel::Paper, ideal, 1.0).sim.servo,
+            sim_harness::ServoModel::Ideal
         );
         // And the episode runs the drawn robot, the same on every call.
         let a = episode(&job, NoiseLevel::Paper, robot, 1.0).unwrap();

@@ -91,8 +91,9 @@ pub struct SimConfig {
     pub torso_com_offset_m: [f32; 3],
 }
 
-/// Which servo drives the joints.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+/// Which servo drives the joints (`"ax12"` or `"ideal"` in a config file).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ServoModel {
     /// The AX-12 of [`crate::servo`]: firmware compliance, DC motor through the gear
     /// (torque–speed limit), Coulomb and viscous friction, backlash.
