@@ -62,6 +62,13 @@ pub struct Config {
     pub select: SelectConfig,
     /// The robustness check of the best genome at the end.
     pub validate: ValidateConfig,
+    /// Domain randomisation: ranges of robot and floor settings, one draw per noisy
+    /// episode (search and final choice) from that episode's seed
+    /// ([`sim_harness::Randomization`]: `backlash_deg`, `supply_v`, `friction`,
+    /// `servo_spread`, `extra_latency_ms`, `torso_mass_scale`, `torso_com_offset_mm`,
+    /// `push_scale` as `[lo, hi]`; `compliance_slope` as `[lo, hi]` of the e-manual's
+    /// levels). Empty (the default): every episode has the one robot of `[fitness]`.
+    pub randomize: sim_harness::Randomization,
 }
 
 /// `[run]`
@@ -206,6 +213,11 @@ pub struct FitnessConfig {
     /// "120 s without a fall at ≥ v". Noise-free generations are not capped: they find
     /// the gait.
     pub speed_cap_mps: f64,
+    /// The servo model of every episode: `"ax12"` (the AX-12 model) or `"ideal"` (no
+    /// backlash, no torque-speed limit, stiff position control: close to the paper's ODE
+    /// model; `backlash_deg` is then ignored). The validation and the transfer matrix use it
+    /// too.
+    pub servo: sim_harness::ServoModel,
 }
 
 /// `[select]`
@@ -243,6 +255,11 @@ pub struct ValidateConfig {
     /// `false`: leaving the path (0.5 m sideways or 45° of heading) fails too, as in
     /// `sim-harness validate` without `--max-lateral-m inf --max-heading-deg inf`.
     pub falls_only: bool,
+    /// Seeds per row of the transfer matrix run after the check (sim-harness's default
+    /// conditions, `validate.seconds` each, on seeds of their own): it writes
+    /// `transfer.json` and `transfer.png`, and its verdict becomes the validation's.
+    /// 0: no matrix, the check alone decides. Each seed costs 16 episodes.
+    pub transfer_seeds: usize,
 }
 
 impl Default for RunConfig {
@@ -303,6 +320,11 @@ pub struct Robot {
     pub backlash_deg: f64,
     /// CW and CCW Compliance Slope written to every servo (registers 28, 29).
     pub compliance_slope: u8,
+    /// The ranges each noisy episode's robot is drawn from (`[randomize]`; empty: none).
+    pub randomize: sim_harness::Randomization,
+    /// The servo model (`fitness.servo`): the AX-12, or the ideal servo of the paper's
+    /// simpler simulation (no backlash, no torque-speed limit), for the fidelity ladder.
+    pub servo: sim_harness::ServoModel,
 }
 
 impl Default for Robot {
@@ -311,16 +333,30 @@ impl Default for Robot {
         Robot {
             backlash_deg: f64::from(sim_harness::world::DEFAULT_BACKLASH_DEG),
             compliance_slope: sim_harness::SimConfig::default().compliance_slope,
+            randomize: sim_harness::Randomization::default(),
+            servo: sim_harness::ServoModel::Ax12,
         }
     }
 }
 
 impl FitnessConfig {
-    /// The robot these settings describe.
+    /// The robot these settings describe, not randomised.
     pub fn robot(&self) -> Robot {
         Robot {
             backlash_deg: self.backlash_deg,
             compliance_slope: self.compliance_slope,
+            randomize: sim_harness::Randomization::default(),
+            servo: self.servo,
+        }
+    }
+}
+
+impl Config {
+    /// The run's robot: `[fitness]`'s, randomised by `[randomize]`.
+    pub fn robot(&self) -> Robot {
+        Robot {
+            randomize: self.randomize,
+            ..self.fitness.robot()
         }
     }
 }
@@ -344,6 +380,7 @@ impl Default for FitnessConfig {
             fall_weight: 0.0,
             push_scale: 1.0,
             speed_cap_mps: 0.0,
+            servo: sim_harness::ServoModel::Ax12,
         }
     }
 }
@@ -367,6 +404,7 @@ impl Default for ValidateConfig {
             seconds: 120.0,
             noise: Noise::Paper,
             falls_only: true,
+            transfer_seeds: 0,
         }
     }
 }
@@ -549,6 +587,18 @@ impl Config {
         check_f64("select.seconds", self.select.seconds, 0.1, 36_000.0)?;
         check_int("validate.seeds", self.validate.seeds, 1, 1000)?;
         check_f64("validate.seconds", self.validate.seconds, 0.1, 36_000.0)?;
+        check_int(
+            "validate.transfer_seeds",
+            self.validate.transfer_seeds,
+            0,
+            1000,
+        )?;
+        if let Err(e) = self.randomize.validate() {
+            return Err(ConfigError::Range {
+                key: e.key,
+                message: format!("randomize.{}: {}", e.key, e.reason),
+            });
+        }
         Ok(())
     }
 
@@ -592,6 +642,23 @@ impl Config {
             Some(t) => f.episode_start_s + (f.episode_end_s - f.episode_start_s) * t,
             None => f.episode_end_s,
         }
+    }
+
+    /// The simulated seconds one genome of generation `generation` costs: its episodes
+    /// (one in a noise-free generation) times their length. The progress bar measures
+    /// work in these, so its ETA follows the episode-length schedule.
+    pub fn generation_cost_s(&self, generation: u64) -> f64 {
+        let k = if generation < self.fitness.quiet_generations {
+            1
+        } else {
+            self.fitness.seeds_per_genome
+        };
+        k as f64 * self.episode_seconds(generation)
+    }
+
+    /// [`Config::generation_cost_s`] summed over the generations before `generation`.
+    pub fn cost_before_s(&self, generation: u64) -> f64 {
+        (0..generation).map(|g| self.generation_cost_s(g)).sum()
     }
 
     /// The weight of the final heading in generation `generation`: 0 in the noise-free
@@ -672,6 +739,8 @@ push_scale = 1.0             # the pushes' force in the search's and the final c
                              # episodes, times the noise level's (the validation's stay as set)
 speed_cap_mps = 0.0          # noisy generations: an episode's fitness is at most this speed x
                              # the seconds it lasted, so beyond it only lasting longer pays (0: off)
+servo = "ax12"               # servo model: "ax12", or "ideal" (no backlash, no torque-speed limit,
+                             # stiff position control: close to the paper's ODE model)
 
 [select]
 finalists = 8                # at the end, the run's 8 best distinct genomes, the best of each of
@@ -691,6 +760,13 @@ seconds = 120.0              # per seed; the paper's criterion is 120 s without 
 noise = "paper"
 falls_only = true            # only a fall fails a seed (the paper's criterion); the episodes run on
                              # past the path's edge (false: leaving the path fails too)
+transfer_seeds = 0           # seeds per row of sim-harness's transfer matrix after the check (0: none);
+                             # writes transfer.json/.md/.png, and its verdict is the validation's
+
+[randomize]                  # domain randomisation: each noisy episode's robot drawn from its seed;
+                             # empty: none. Keys, all optional, [lo, hi]: backlash_deg, supply_v,
+                             # friction, servo_spread, extra_latency_ms, torso_mass_scale, push_scale,
+                             # compliance_slope (of the levels 2..128); torso_com_offset_mm = max (x, y)
 "#;
 
 #[cfg(test)]
@@ -706,6 +782,46 @@ mod tests {
         assert_eq!(Config::from_toml("").unwrap(), Config::default());
         let round = Config::from_toml(&Config::default().to_toml()).unwrap();
         assert_eq!(round, Config::default());
+    }
+
+    #[test]
+    fn the_randomize_table_parses_and_its_errors_name_the_key() {
+        let c = Config::from_toml(
+            "[randomize]\nbacklash_deg = [0.5, 3.0]\ncompliance_slope = [16, 64]\n",
+        )
+        .unwrap();
+        assert_eq!(c.randomize.backlash_deg, Some([0.5, 3.0]));
+        assert_eq!(c.robot().randomize, c.randomize);
+        assert!(c.fitness.robot().randomize.is_empty());
+        let e = Config::from_toml("[randomize]\nbacklash = [0.5, 3.0]\n").unwrap_err();
+        assert!(e.to_string().contains("backlash"), "{e}");
+        let e = Config::from_toml("[randomize]\nfriction = [1.0, 0.2]\n").unwrap_err();
+        assert!(e.to_string().contains("randomize.friction"), "{e}");
+    }
+
+    #[test]
+    fn the_work_of_a_generation_follows_the_episode_schedule() {
+        let c = Config::default();
+        assert_eq!(c.generation_cost_s(0), 3.0 * 5.0);
+        assert_eq!(c.generation_cost_s(200), 3.0 * 30.0);
+        let all = c.cost_before_s(c.run.generations);
+        // The first tenth of the generations (5-13 s episodes) is about 3 % of the work:
+        // an ETA by generations would be three times too short there.
+        let tenth = c.cost_before_s(c.run.generations / 10) / all;
+        assert!((0.02..0.05).contains(&tenth), "{tenth}");
+        let mut q = Config::default();
+        q.fitness.quiet_generations = 10;
+        assert_eq!(q.generation_cost_s(9), q.episode_seconds(9));
+    }
+
+    #[test]
+    fn the_paper_example_is_the_default_and_the_transfer_example_randomises() {
+        let paper = Config::from_toml(include_str!("../examples/paper.toml")).unwrap();
+        assert_eq!(paper, Config::default());
+        let t = Config::from_toml(include_str!("../examples/transfer.toml")).unwrap();
+        assert!(!t.randomize.is_empty());
+        assert_eq!(t.validate.transfer_seeds, 10);
+        assert_eq!(t.randomize.backlash_deg, Some([0.5, 2.5]));
     }
 
     #[test]

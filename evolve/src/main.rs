@@ -294,14 +294,23 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
         }
     }
     let bar = if human {
-        let b = ProgressBar::new(config.run.generations);
+        // The bar counts work (simulated seconds per genome, in tenths), not generations:
+        // the episodes grow over the schedule, and an ETA by generations said 5 min for a
+        // 40 min run (issue 23).
+        let work = |g: u64| (10.0 * config.cost_before_s(g)).round() as u64;
+        let b = ProgressBar::new(work(config.run.generations));
         b.set_style(
             ProgressStyle::with_template(
-                "{bar:30} gen {pos}/{len} | {msg} | {elapsed_precise} ETA {eta_precise}",
+                "{bar:30} {prefix} | {msg} | {elapsed_precise} ETA {eta_precise}",
             )
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
-        b.set_position(run.state().generation);
+        b.set_position(work(run.state().generation));
+        b.set_prefix(format!(
+            "gen {}/{}",
+            run.state().generation,
+            config.run.generations
+        ));
         b
     } else {
         ProgressBar::hidden()
@@ -339,7 +348,12 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
             }
         };
         let rate = (s.evaluations - evals0) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
-        bar.set_position(s.generation + 1);
+        bar.set_position((10.0 * config.cost_before_s(s.generation + 1)).round() as u64);
+        bar.set_prefix(format!(
+            "gen {}/{}",
+            s.generation + 1,
+            config.run.generations
+        ));
         let best = run.state().best.as_ref();
         bar.set_message(format!(
             "best {:.3} m ({:.3} m/s) | gen best {:.3} | {:.1} eval/s | σ {:.3}",
@@ -406,13 +420,45 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
                 }
             );
         }
-        let v = validate(
+        let mut v = validate(
             g,
             &config.validate,
             config.fitness.robot(),
             config.run.seed,
             evaluator.pool(),
         )?;
+        if config.validate.transfer_seeds > 0 {
+            if human {
+                eprintln!(
+                    "evolve: the transfer matrix: {} conditions x {} seeds x {} s",
+                    sim_harness::default_conditions().len(),
+                    config.validate.transfer_seeds,
+                    config.validate.seconds
+                );
+            }
+            let m = evolve::validate::transfer(
+                g,
+                &config.validate,
+                config.fitness.robot(),
+                config.run.seed,
+                evaluator.pool(),
+                &mut v,
+            )?;
+            write_atomic(
+                &dir.join("transfer.json"),
+                serde_json::to_string(&m)?.as_bytes(),
+            )?;
+            write_atomic(&dir.join("transfer.md"), m.markdown().as_bytes())?;
+            let png = dir.join("transfer.png");
+            let tmp = dir.join("transfer.tmp.png");
+            m.draw_png(
+                &tmp,
+                &format!("transfer matrix of {}", dir.join("best.json").display()),
+            )
+            .map_err(|e| anyhow::anyhow!("cannot draw {}: {e}", png.display()))?;
+            std::fs::rename(&tmp, &png)
+                .with_context(|| format!("cannot rename to {}", png.display()))?;
+        }
         write_atomic(
             &dir.join("validation.json"),
             serde_json::to_string_pretty(&v)?.as_bytes(),
