@@ -15,9 +15,9 @@ pub mod time;
 pub mod virtual_bus;
 
 #[cfg(feature = "std")]
-pub mod emulator;
+pub mod cli;
 #[cfg(feature = "std")]
-pub mod play;
+pub mod emulator;
 #[cfg(feature = "std")]
 pub mod serial;
 

@@ -29,7 +29,7 @@ use sim_harness::{
 ///   sim-harness validate --genome best.json --seeds 10
 ///   sim-harness bench
 ///   sim-harness serve --link /tmp/robot --speedup 4 --seconds 20 &
-///   servo-bus --port /tmp/robot play --genome best.json --speedup 4 --seconds 20
+///   play --port /tmp/robot --genome best.json --speedup 4 --seconds 20
 ///
 /// Exit codes: 0 success (validate: robust), 1 validate verdict "not robust" (serve: no
 /// run was served, or the pty failed), 2 bad input.
@@ -50,7 +50,7 @@ enum Command {
     Filmstrip(FilmstripArgs),
     /// Time full episodes (with backlash) on one thread and say where the time goes.
     Bench(BenchArgs),
-    /// Put the robot behind a virtual AX-12 bus on a pseudo-terminal, for `servo-bus play`.
+    /// Put the robot behind a virtual AX-12 bus on a pseudo-terminal, for `play`.
     ///
     /// Prints the pty's path (with --json, a JSON line with "pty" and "link"), then serves
     /// until every servo's torque has gone off again (the player's safe stop) or Ctrl-C, and
@@ -149,7 +149,7 @@ struct SimArgs {
     implicit_compliance: bool,
     /// AX-12 Compliance Slope (registers 28, 29) of every servo: 2, 4, 8, 16, 32, 64 or 128
     /// (another value 0-255 acts as the level at or below it, 0-3 as 2); smaller is stiffer.
-    /// The robot must be set up the same (`servo-bus play --compliance-slope`). `serve`
+    /// The robot must be set up the same (`play --compliance-slope`). `serve`
     /// takes it from the bus.
     #[arg(long, value_name = "N", default_value_t = SimConfig::default().compliance_slope)]
     compliance_slope: u8,
@@ -253,7 +253,7 @@ struct ServeArgs {
     #[arg(long, value_name = "PATH")]
     link: PathBuf,
     /// Run the physics this many times faster than the bus clock; the player must use the
-    /// same factor (`servo-bus play --speedup F`).
+    /// same factor (`play --speedup F`).
     #[arg(long, value_name = "F", default_value_t = 1.0)]
     speedup: f64,
     /// End the measured run after this many seconds of robot time (default: at torque off).
@@ -569,7 +569,7 @@ fn cmd_serve(a: ServeArgs) -> Result<ExitCode> {
     if a.sim.compliance_slope != SimConfig::default().compliance_slope {
         bail!(
             "serve takes the compliance slope from the bus, as a servo does: \
-             give it to the player (`servo-bus play --compliance-slope {}`)",
+             give it to the player (`play --compliance-slope {}`)",
             a.sim.compliance_slope
         );
     }

@@ -1,5 +1,5 @@
 //! The simulated robot behind a virtual AX-12 bus: a [`ServoPlant`] whose servos are the
-//! [`World`]'s, so a host player (`servo-bus play`) drives the physics through real packets.
+//! [`World`]'s, so a host player (`play`) drives the physics through real packets.
 //!
 //! # What the bus does to the robot
 //! At every [`ServoPlant::advance`] the control tables' commands (Goal Position, Moving
@@ -12,7 +12,7 @@
 //! # Time
 //! The plant never reads a clock: the bus passes each interval in. With a speedup F the
 //! physics covers F × the interval, so a player that runs its schedule F times faster
-//! (`servo-bus play --speedup F`) sees a robot that keeps pace with it. Steps are whole: the
+//! (`play --speedup F`) sees a robot that keeps pace with it. Steps are whole: the
 //! simulated time lags the scaled bus time by less than one step, and a goal takes effect at
 //! the first step after the interval in which it arrived, up to one step earlier or later
 //! than the in-process episode's fixed one-step latency.

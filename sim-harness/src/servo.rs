@@ -44,7 +44,7 @@ pub const DATASHEET_VOLTAGE_V: f32 = 12.0;
 /// the centre).
 ///
 /// This is `servo_bus`'s conversion, so a goal quantises to the same tick whether it is
-/// sent over a real or virtual bus by `servo-bus play` or set here by an episode.
+/// sent over a real or virtual bus by `play` or set here by an episode.
 pub fn rad_to_raw(rad: f32) -> u16 {
     use servo_bus::registers::PositionTicks;
     match PositionTicks::from_radians(rad) {

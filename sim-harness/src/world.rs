@@ -76,7 +76,7 @@ pub struct SimConfig {
     /// the step convergence (README, "Speed and step size").
     pub implicit_compliance: bool,
     /// CW and CCW Compliance Slope (registers 28, 29) written to every servo when the world
-    /// is built, as `servo-bus play --compliance-slope` and the firmware's profile write it
+    /// is built, as `play --compliance-slope` and the firmware's profile write it
     /// on the robot. Default 32, the factory value; the e-manual's 7 levels (2 … 128,
     /// [`crate::servo::effective_slope`]), smaller is stiffer.
     pub compliance_slope: u8,

@@ -237,10 +237,7 @@ fn compliance_slope_sets_the_servos_and_serve_leaves_it_to_the_bus() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("servo-bus play --compliance-slope 16"),
-        "{err}"
-    );
+    assert!(err.contains("play --compliance-slope 16"), "{err}");
     assert!(!link.exists());
     let out = bin()
         .args(["run", "--standing", "--compliance-slope", "300"])

@@ -1,4 +1,4 @@
-//! End to end: `servo-bus play` drives `sim-harness serve` through a real pseudo-terminal
+//! End to end: `play` drives `sim-harness serve` through a real pseudo-terminal
 //! (the `serialport` path on both sides, the real binaries), and the robot walks what the
 //! same genome walks in `sim-harness run` with the same settings.
 //!
@@ -27,20 +27,20 @@ fn sim_harness() -> Command {
     Command::new(env!("CARGO_BIN_EXE_sim-harness"))
 }
 
-/// The `servo-bus` binary of this build: next to ours in the target directory, built by
-/// `cargo test --workspace` for servo-bus's own CLI tests; built here if it is missing.
-fn servo_bus() -> PathBuf {
+/// The `play` binary of this build: next to ours in the target directory, built by
+/// `cargo test --workspace` for play's own CLI tests; built here if it is missing.
+fn player() -> PathBuf {
     let ours = Path::new(env!("CARGO_BIN_EXE_sim-harness"));
     let dir = ours.parent().expect("binaries live in a directory");
-    let exe = dir.join("servo-bus");
+    let exe = dir.join("play");
     if !exe.exists() {
         let mut build = Command::new(env!("CARGO"));
-        build.args(["build", "-p", "servo-bus", "--bin", "servo-bus"]);
+        build.args(["build", "-p", "play", "--bin", "play"]);
         if dir.file_name().is_some_and(|n| n == "release") {
             build.arg("--release");
         }
         let status = build.status().expect("cargo runs");
-        assert!(status.success(), "building servo-bus failed");
+        assert!(status.success(), "building play failed");
     }
     exe
 }
@@ -147,10 +147,10 @@ fn both_ways(
             .is_some_and(|p| p.starts_with("/dev/"))
     );
 
-    let play = Command::new(servo_bus())
+    let play = Command::new(player())
         .arg("--port")
         .arg(&link)
-        .args(["--json", "play", "--genome"])
+        .args(["--json", "--genome"])
         .arg(genome)
         .args(["--speedup", SPEEDUP, "--seconds", &seconds])
         .args(["--settle-s", &settle, "--profile"])

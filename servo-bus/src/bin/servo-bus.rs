@@ -6,11 +6,12 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand, ValueEnum};
 use serde_json::json;
+use servo_bus::cli::LinkArgs;
 use servo_bus::emulator::Emulator;
 use servo_bus::registers::{self, PositionTicks, Register};
-use servo_bus::serial::{OpenError, SerialBus, open_bus};
+use servo_bus::serial::{OpenError, SerialBus};
 use servo_bus::virtual_bus::Faults;
 use servo_bus::{Config, Error, Id, ServoState};
 
@@ -51,35 +52,6 @@ struct Cli {
     json: bool,
     #[command(subcommand)]
     command: Command,
-}
-
-#[derive(Args, Debug, Clone)]
-struct LinkArgs {
-    /// Serial port of the adapter (or the emulator's pty).
-    #[arg(
-        long,
-        short,
-        global = true,
-        env = "SERVO_BUS_PORT",
-        default_value = "/dev/ttyUSB0"
-    )]
-    port: String,
-    /// Line rate in bits per second (the AX-12A factory rate is 1000000).
-    #[arg(long, short, global = true, default_value_t = 1_000_000)]
-    baud: u32,
-    /// Extra wait for each reply, in ms, on top of the wire time and return
-    /// delay: USB adapters add latency (FTDI's default latency timer is 16 ms).
-    #[arg(long, global = true, default_value_t = 20)]
-    timeout_ms: u64,
-    /// Servos' Return Delay Time in µs (factory 500).
-    #[arg(long, global = true, default_value_t = 500)]
-    return_delay_us: u64,
-    /// Attempts after a timeout or a corrupt reply.
-    #[arg(long, global = true, default_value_t = 1)]
-    retries: u8,
-    /// Drop our own bytes from the input (single-wire adapters echo them).
-    #[arg(long, global = true)]
-    echo: bool,
 }
 
 #[derive(Subcommand, Debug)]
@@ -151,21 +123,6 @@ enum Command {
     },
     /// List the AX-12A control table.
     Registers,
-    /// Drive the servos from a genome: check, configure, ramp, walk, safe stop.
-    ///
-    /// Start-up, in order: every servo of the layout must answer, be an AX-12 and
-    /// read a healthy voltage and temperature; each is configured from the profile;
-    /// Moving Speed is set slow, goals are set to the present pose and torque goes on
-    /// (so nothing jumps); the goals ramp to the gait's first pose. Then one
-    /// SYNC_WRITE of all goals per net update on an absolute schedule, with
-    /// monitoring reads in the idle time. Any stop holds the pose for --hold-s, then
-    /// turns torque off.
-    ///
-    /// Examples:
-    ///   servo-bus --port /dev/ttyUSB0 play --genome walk.json --seconds 30 --csv log.csv
-    ///   servo-bus --port /tmp/ax play --genome walk.json --bus-rate-hz 50 --speedup 4
-    #[command(after_help = PLAY_EXIT_HELP)]
-    Play(PlayArgs),
     /// Emulate a bus of AX-12As on a pseudo-terminal until interrupted.
     ///
     /// Prints the pty's path on the first line of stdout. The servos listen at
@@ -202,99 +159,6 @@ enum Command {
     },
 }
 
-const PLAY_EXIT_HELP: &str = "\
-Exit status of play:
-  0    ran for --seconds, then stopped safely
-  130  stopped by Ctrl-C (safe stop done)
-  10   a servo reported an error bit (overload, overheating, voltage, ...)
-  11   a servo stopped answering
-  12   a servo's temperature or voltage left the profile's range
-  3    start-up: a servo does not answer
-  4    start-up: a servo reports error bits
-  5    the port could not be opened
-  8    the genome cannot be read or was evolved for another layout or backend
-  9    start-up: not an AX-12, voltage or temperature out of range, wheel mode, ...
-  2    bad command line or profile
-  1    link failure (torque off was still tried) or anything else
-
-All durations and rates are robot time: with --speedup F the schedule runs F
-times faster than the wall clock, for a simulation that runs F times faster
-(tell it the same factor).";
-
-#[derive(Args, Debug)]
-struct PlayArgs {
-    /// Genome file, JSON or binary (from evolve).
-    #[arg(long, value_name = "FILE")]
-    genome: std::path::PathBuf,
-    /// Run the gait for this many seconds, then stop safely (default: until Ctrl-C).
-    #[arg(long)]
-    seconds: Option<f32>,
-    /// Goal updates per second: a whole multiple of the genome's net update rate
-    /// (default: the net rate itself). Between net updates the goals are linearly
-    /// interpolated.
-    #[arg(long = "bus-rate-hz", visible_alias = "rate-hz", value_name = "HZ")]
-    bus_rate_hz: Option<f32>,
-    /// Run the schedule F times faster than real time, for a simulated robot
-    /// that runs F times faster (it must use the same factor). 1 for real servos.
-    #[arg(long, default_value_t = 1.0, value_name = "F")]
-    speedup: f32,
-    /// Monitoring sweeps (each servo read once) per second, fitted into the idle
-    /// time between goal writes.
-    #[arg(long, default_value_t = 5.0, value_name = "HZ")]
-    monitor_hz: f32,
-    /// Log every monitoring read to this CSV file (written to FILE.part, renamed
-    /// at the end).
-    #[arg(long, value_name = "FILE")]
-    csv: Option<std::path::PathBuf>,
-    /// Servo profile, TOML: return_delay_us, compliance_margin, compliance_slope,
-    /// punch, torque_limit, moving_speed, ramp_speed_rad_s, min_ramp_s,
-    /// min_voltage_v, max_voltage_v, max_temperature_c. Flags below override it.
-    #[arg(long, value_name = "FILE")]
-    profile: Option<std::path::PathBuf>,
-    /// Override the profile's Return Delay Time, µs.
-    #[arg(long)]
-    return_delay: Option<u16>,
-    /// Override the profile's compliance margin (both directions).
-    #[arg(long)]
-    compliance_margin: Option<u8>,
-    /// Override the profile's compliance slope (both directions).
-    #[arg(long)]
-    compliance_slope: Option<u8>,
-    /// Override the profile's punch.
-    #[arg(long)]
-    punch: Option<u16>,
-    /// Override the profile's torque limit, 0-1023.
-    #[arg(long)]
-    torque_limit: Option<u16>,
-    /// Override the profile's ramp speed, rad/s.
-    #[arg(long)]
-    ramp_speed: Option<f32>,
-    /// Override the profile's highest healthy temperature, °C.
-    #[arg(long)]
-    max_temperature: Option<u8>,
-    /// Override the profile's lowest healthy voltage, V.
-    #[arg(long)]
-    min_voltage: Option<f32>,
-    /// Override the profile's highest healthy voltage, V.
-    #[arg(long)]
-    max_voltage: Option<f32>,
-    /// Hold the last pose this long before torque off, seconds.
-    #[arg(long, default_value_t = 1.0)]
-    hold_s: f32,
-    /// Hold the first pose this long after the ramp, seconds.
-    #[arg(long, default_value_t = 0.5)]
-    settle_s: f32,
-    /// A servo counts as gone after this many unanswered reads in a row ...
-    #[arg(long, default_value_t = 3)]
-    max_missed: u8,
-    /// ... if it has also not answered for this many seconds.
-    #[arg(long, default_value_t = 1.0)]
-    silent_after_s: f32,
-    /// Print the profile that would be used, as TOML, and exit.
-    #[arg(long)]
-    print_profile: bool,
-}
-
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum OnOff {
     On,
@@ -302,7 +166,7 @@ enum OnOff {
 }
 
 /// An error with the exit status it maps to.
-pub(crate) struct Failure {
+struct Failure {
     code: u8,
     /// Empty when the command has already said why.
     message: String,
@@ -315,39 +179,16 @@ impl Failure {
             message: message.into(),
         }
     }
-
-    /// An exit status whose reason is already printed.
-    fn quiet(code: u8) -> Failure {
-        Failure::new(code, String::new())
-    }
 }
 
 impl From<OpenError> for Failure {
     fn from(e: OpenError) -> Failure {
-        Failure::new(5, e.to_string())
+        Failure::new(servo_bus::cli::EXIT_OPEN, e.to_string())
     }
 }
 
 fn bus_failure(e: Error<std::io::Error>) -> Failure {
-    let code = match &e {
-        Error::Timeout { .. } => 3,
-        Error::Servo { .. } => 4,
-        Error::Corrupt(_)
-        | Error::Malformed { .. }
-        | Error::WrongId { .. }
-        | Error::Echo { .. } => 6,
-        Error::Refused(_) => 7,
-        Error::Io(_) => 1,
-    };
-    let message = match &e {
-        Error::Io(io) => format!("link error: {io}"),
-        Error::Timeout { id } => {
-            format!(
-                "no reply from servo {id}: check the ID, the baud rate, power and wiring (or raise --timeout-ms)"
-            )
-        }
-        _ => e.to_string(),
-    };
+    let (code, message) = servo_bus::cli::bus_failure(&e);
     Failure::new(code, message)
 }
 
@@ -367,19 +208,8 @@ fn main() -> ExitCode {
     }
 }
 
-fn config(link: &LinkArgs) -> Config {
-    Config {
-        baud: link.baud,
-        return_delay: Duration::from_micros(link.return_delay_us),
-        margin: Duration::from_millis(link.timeout_ms),
-        retries: link.retries,
-        echo: link.echo,
-        ..Config::default()
-    }
-}
-
 fn open(link: &LinkArgs) -> Result<SerialBus, Failure> {
-    Ok(open_bus(&link.port, config(link))?)
+    Ok(link.open()?)
 }
 
 fn register(name: &str) -> Result<&'static Register, Failure> {
@@ -550,7 +380,6 @@ fn run(cli: &Cli) -> Result<(), Failure> {
             list_registers(cli.json);
             Ok(())
         }
-        Command::Play(args) => play::run(cli, args),
         Command::Emulate {
             ids,
             link,
@@ -580,9 +409,6 @@ fn run(cli: &Cli) -> Result<(), Failure> {
         }
     }
 }
-
-#[path = "servo-bus/play.rs"]
-mod play;
 
 fn print_out(json: bool, value: serde_json::Value, text: String) {
     if json {

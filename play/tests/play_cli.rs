@@ -1,5 +1,6 @@
-//! `servo-bus play` end to end against `servo-bus emulate` over a real pty.
-//! Every child process wait is bounded; no assertion depends on wall-clock timing.
+//! The `play` binary end to end against `servo-bus`'s emulator (in this process, on
+//! a real pty). Every child process wait is bounded; no assertion depends on
+//! wall-clock timing.
 
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
@@ -9,12 +10,13 @@ use std::thread;
 use std::time::Duration;
 
 use controller::{BIOLOID_19, BioloidController, Genome};
-use servo_bus::PositionTicks;
-use servo_bus::startup::GoalLimits;
-
-mod common;
-use common::{BIN, Emulate};
 use integration_tests::wait_with_timeout;
+use servo_bus::emulator::{Emulator, EmulatorHandle};
+use servo_bus::startup::GoalLimits;
+use servo_bus::{Config, Id, PositionTicks, registers};
+
+/// The `play` binary of this build.
+const BIN: &str = env!("CARGO_BIN_EXE_play");
 
 const LIMIT: Duration = Duration::from_secs(60);
 const GOLDEN: &str = concat!(
@@ -34,7 +36,17 @@ fn spawn(port: &str, args: &[&str]) -> Child {
 
 /// Waits for the child, killing it if it runs past `LIMIT`.
 fn finish(child: Child, what: &str) -> Output {
-    wait_with_timeout(child, LIMIT).unwrap_or_else(|e| panic!("servo-bus {what} hung: {e}"))
+    wait_with_timeout(child, LIMIT).unwrap_or_else(|e| panic!("play {what} hung: {e}"))
+}
+
+/// Servos 1-19 on a pty, those in `silent` never answering.
+fn emulate(silent: &[u8]) -> EmulatorHandle {
+    let ids: Vec<u8> = (1..=19).collect();
+    let mut emu = Emulator::with_ids(&ids).expect("a pty");
+    for &id in silent {
+        assert!(emu.bus_mut().set_silent(id, true));
+    }
+    emu.spawn()
 }
 
 fn cli(port: &str, args: &[&str]) -> Output {
@@ -50,28 +62,32 @@ fn stderr(o: &Output) -> String {
 }
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("servo-bus-play-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("play-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     dir.join(name)
 }
 
+/// A register of servo `id`, read through the library on its own connection.
 fn read(port: &str, id: u8, register: &str) -> u64 {
-    let out = cli(port, &["--json", "read", &id.to_string(), register]);
-    assert!(out.status.success(), "{}", stderr(&out));
-    let v: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
-    v["value"].as_u64().unwrap()
+    let config = Config {
+        margin: Duration::from_millis(150),
+        ..Config::default()
+    };
+    let mut bus = servo_bus::serial::open_bus(port, config).expect("open the pty");
+    let reg = registers::by_name(register).expect("a register name");
+    let id = Id::servo(id).unwrap();
+    u64::from(bus.read_register(id, reg).expect("the servo answers"))
 }
 
 #[test]
 fn plays_the_golden_genome_then_leaves_the_last_goals_and_torque_off() {
-    let emu = Emulate::start(&["--ids", "1-19"], LIMIT);
+    let emu = emulate(&[]);
     let csv = scratch("log.csv");
     let csv_arg = csv.to_str().unwrap();
     let out = cli(
-        &emu.path,
+        emu.path_str(),
         &[
             "--json",
-            "play",
             "--genome",
             GOLDEN,
             "--seconds",
@@ -105,24 +121,24 @@ fn plays_the_golden_genome_then_leaves_the_last_goals_and_torque_off() {
         c.step();
     }
     for (joint, &t) in BIOLOID_19.joints.iter().zip(c.targets()) {
-        let id = servo_bus::Id::servo(joint.servo_id).unwrap();
+        let id = Id::servo(joint.servo_id).unwrap();
         let limits = GoalLimits::from_radians(id, joint.min_rad, joint.max_rad).unwrap();
         let nearest = PositionTicks::from_radians(t).unwrap();
         let expected = limits.clamp(nearest).0;
         assert_eq!(
-            read(&emu.path, joint.servo_id, "goal_position"),
+            read(emu.path_str(), joint.servo_id, "goal_position"),
             u64::from(expected),
             "{}",
             joint.name
         );
-        assert_eq!(read(&emu.path, joint.servo_id, "torque_enable"), 0);
+        assert_eq!(read(emu.path_str(), joint.servo_id, "torque_enable"), 0);
     }
     // The profile was applied: 100 µs return delay, written once.
-    assert_eq!(read(&emu.path, 3, "return_delay_time"), 50);
+    assert_eq!(read(emu.path_str(), 3, "return_delay_time"), 50);
 
     let log = std::fs::read_to_string(&csv).unwrap();
     let mut lines = log.lines();
-    assert_eq!(lines.next(), Some(servo_bus::play::Sample::CSV_HEADER));
+    assert_eq!(lines.next(), Some(play::CSV_HEADER));
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert!(rows.len() >= 19, "{} rows", rows.len());
     assert!(rows.iter().all(|r| r.len() == 11));
@@ -137,15 +153,19 @@ fn plays_the_golden_genome_then_leaves_the_last_goals_and_torque_off() {
 
 #[test]
 fn start_up_failures_have_their_exit_codes() {
-    let emu = Emulate::start(&["--ids", "1-19", "--silent", "19"], LIMIT);
-    let out = cli(&emu.path, &["play", "--genome", GOLDEN, "--seconds", "1"]);
+    let emu = emulate(&[19]);
+    let out = cli(emu.path_str(), &["--genome", GOLDEN, "--seconds", "1"]);
     assert_eq!(out.status.code(), Some(3), "{}", stderr(&out));
     assert!(
         stderr(&out).contains("servo 19 does not answer"),
         "{}",
         stderr(&out)
     );
-    assert_eq!(read(&emu.path, 1, "torque_enable"), 0, "nothing was moved");
+    assert_eq!(
+        read(emu.path_str(), 1, "torque_enable"),
+        0,
+        "nothing was moved"
+    );
 
     // A genome for another layout: refused before the port is opened.
     let mut other = BIOLOID_19;
@@ -156,26 +176,20 @@ fn start_up_failures_have_their_exit_codes() {
     std::fs::write(&file, moved.to_json()).unwrap();
     let out = cli(
         "/dev/null-no-such-port",
-        &["play", "--genome", file.to_str().unwrap()],
+        &["--genome", file.to_str().unwrap()],
     );
     assert_eq!(out.status.code(), Some(8), "{}", stderr(&out));
     assert!(stderr(&out).contains("layout"), "{}", stderr(&out));
 
-    let out = cli(&emu.path, &["play", "--genome", GOLDEN, "--punch", "3"]);
+    let out = cli(emu.path_str(), &["--genome", GOLDEN, "--punch", "3"]);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     assert!(stderr(&out).contains("punch"), "{}", stderr(&out));
 
     let profile = scratch("bad.toml");
     std::fs::write(&profile, "compliance_slop = 64\n").unwrap();
     let out = cli(
-        &emu.path,
-        &[
-            "play",
-            "--genome",
-            GOLDEN,
-            "--profile",
-            profile.to_str().unwrap(),
-        ],
+        emu.path_str(),
+        &["--genome", GOLDEN, "--profile", profile.to_str().unwrap()],
     );
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     assert!(stderr(&out).contains("compliance_slop"), "{}", stderr(&out));
@@ -183,8 +197,8 @@ fn start_up_failures_have_their_exit_codes() {
 
 #[test]
 fn ctrl_c_stops_safely_with_exit_130() {
-    let emu = Emulate::start(&["--ids", "1-19"], LIMIT);
-    let mut child = spawn(&emu.path, &["play", "--genome", GOLDEN, "--hold-s", "0.1"]);
+    let emu = emulate(&[]);
+    let mut child = spawn(emu.path_str(), &["--genome", GOLDEN, "--hold-s", "0.1"]);
     let pid = child.id().to_string();
     let pipe = child.stderr.take().unwrap();
     let (tx, rx) = mpsc::channel();
@@ -207,6 +221,6 @@ fn ctrl_c_stops_safely_with_exit_130() {
     assert_eq!(out.status.code(), Some(130), "{text}");
     assert!(text.contains("stopping (interrupted)"), "{text}");
     for id in [1, 10, 19] {
-        assert_eq!(read(&emu.path, id, "torque_enable"), 0);
+        assert_eq!(read(emu.path_str(), id, "torque_enable"), 0);
     }
 }

@@ -1,25 +1,145 @@
-//! `servo-bus play`: the host player's command line around `servo_bus::play`.
+//! `play`: walks the servos on a serial port from a genome, through the supervisor's
+//! check, configure, ramp, gait and safe stop (the `play` library, `supervisor::run`).
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
+use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use clap::{Args, Parser};
 use controller::{BIOLOID_19, Controller, Genome};
+use play::{PlayConfig, PlayError, Played, ThreadSleep, csv_row, exit_code};
 use serde_json::json;
-use servo_bus::play::{
-    self, Event, PlayConfig, PlayError, Report, Sample, StopReason, ThreadSleep,
-};
+use servo_bus::cli::{EXIT_OPEN, LinkArgs, bus_failure};
 use servo_bus::startup::{Profile, StartupError};
-
-use super::{Cli, Failure, PlayArgs, bus_failure, open};
+use supervisor::{Event, Sample, StopReason};
 
 /// Exit status: the genome cannot be read or cannot drive this layout.
 const EXIT_GENOME: u8 = 8;
 /// Exit status: a start-up check other than a missing servo or error bits failed.
 const EXIT_STARTUP: u8 = 9;
 
-pub(crate) fn run(cli: &Cli, args: &PlayArgs) -> Result<(), Failure> {
+/// Drive the servos from a genome: check, configure, ramp, walk, safe stop.
+///
+/// Start-up, in order: every servo of the layout must answer, be an AX-12 and
+/// read a healthy voltage and temperature; each is configured from the profile;
+/// Moving Speed is set slow, goals are set to the present pose and torque goes on
+/// (so nothing jumps); the goals ramp to the gait's first pose. Then one
+/// SYNC_WRITE of all goals per net update on an absolute schedule, with
+/// monitoring reads in the idle time. Any stop holds the pose for --hold-s, then
+/// turns torque off.
+///
+/// Examples:
+///   play --port /dev/ttyUSB0 --genome walk.json --seconds 30 --csv log.csv
+///   play --port /tmp/ax --genome walk.json --bus-rate-hz 50 --speedup 4
+#[derive(Parser, Debug)]
+#[command(name = "play", version, verbatim_doc_comment, after_help = PLAY_EXIT_HELP)]
+struct Cli {
+    #[command(flatten)]
+    link: LinkArgs,
+    /// Print a machine-readable JSON summary instead of text.
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    play: PlayArgs,
+}
+
+const PLAY_EXIT_HELP: &str = "\
+Exit status:
+  0    ran for --seconds, then stopped safely
+  130  stopped by Ctrl-C (safe stop done)
+  10   a servo reported an error bit (overload, overheating, voltage, ...)
+  11   a servo stopped answering
+  12   a servo's temperature or voltage left the profile's range
+  3    start-up: a servo does not answer
+  4    start-up: a servo reports error bits
+  5    the port could not be opened
+  8    the genome cannot be read or was evolved for another layout or backend
+  9    start-up: not an AX-12, voltage or temperature out of range, wheel mode, ...
+  2    bad command line or profile
+  1    link failure (torque off was still tried) or anything else
+
+All durations and rates are robot time: with --speedup F the schedule runs F
+times faster than the wall clock, for a simulation that runs F times faster
+(tell it the same factor).";
+
+#[derive(Args, Debug)]
+struct PlayArgs {
+    /// Genome file, JSON or binary (from evolve).
+    #[arg(long, value_name = "FILE")]
+    genome: std::path::PathBuf,
+    /// Run the gait for this many seconds, then stop safely (default: until Ctrl-C).
+    #[arg(long)]
+    seconds: Option<f32>,
+    /// Goal updates per second: a whole multiple of the genome's net update rate
+    /// (default: the net rate itself). Between net updates the goals are linearly
+    /// interpolated.
+    #[arg(long = "bus-rate-hz", visible_alias = "rate-hz", value_name = "HZ")]
+    bus_rate_hz: Option<f32>,
+    /// Run the schedule F times faster than real time, for a simulated robot
+    /// that runs F times faster (it must use the same factor). 1 for real servos.
+    #[arg(long, default_value_t = 1.0, value_name = "F")]
+    speedup: f32,
+    /// Monitoring sweeps (each servo read once) per second, fitted into the idle
+    /// time between goal writes.
+    #[arg(long, default_value_t = 5.0, value_name = "HZ")]
+    monitor_hz: f32,
+    /// Log every monitoring read to this CSV file (written to FILE.part, renamed
+    /// at the end).
+    #[arg(long, value_name = "FILE")]
+    csv: Option<std::path::PathBuf>,
+    /// Servo profile, TOML: return_delay_us, compliance_margin, compliance_slope,
+    /// punch, torque_limit, moving_speed, ramp_speed_rad_s, min_ramp_s,
+    /// min_voltage_v, max_voltage_v, max_temperature_c. Flags below override it.
+    #[arg(long, value_name = "FILE")]
+    profile: Option<std::path::PathBuf>,
+    /// Override the profile's Return Delay Time, µs.
+    #[arg(long)]
+    return_delay: Option<u16>,
+    /// Override the profile's compliance margin (both directions).
+    #[arg(long)]
+    compliance_margin: Option<u8>,
+    /// Override the profile's compliance slope (both directions).
+    #[arg(long)]
+    compliance_slope: Option<u8>,
+    /// Override the profile's punch.
+    #[arg(long)]
+    punch: Option<u16>,
+    /// Override the profile's torque limit, 0-1023.
+    #[arg(long)]
+    torque_limit: Option<u16>,
+    /// Override the profile's ramp speed, rad/s.
+    #[arg(long)]
+    ramp_speed: Option<f32>,
+    /// Override the profile's highest healthy temperature, °C.
+    #[arg(long)]
+    max_temperature: Option<u8>,
+    /// Override the profile's lowest healthy voltage, V.
+    #[arg(long)]
+    min_voltage: Option<f32>,
+    /// Override the profile's highest healthy voltage, V.
+    #[arg(long)]
+    max_voltage: Option<f32>,
+    /// Hold the last pose this long before torque off, seconds.
+    #[arg(long, default_value_t = 1.0)]
+    hold_s: f32,
+    /// Hold the first pose this long after the ramp, seconds.
+    #[arg(long, default_value_t = 0.5)]
+    settle_s: f32,
+    /// A servo counts as gone after this many unanswered reads in a row ...
+    #[arg(long, default_value_t = 3)]
+    max_missed: u8,
+    /// ... if it has also not answered for this many seconds.
+    #[arg(long, default_value_t = 1.0)]
+    silent_after_s: f32,
+    /// Print the profile that would be used, as TOML, and exit.
+    #[arg(long)]
+    print_profile: bool,
+}
+
+fn run(cli: &Cli) -> Result<(), Failure> {
+    let args = &cli.play;
     let profile = profile(args)?;
     if args.print_profile {
         let text = toml::to_string(&profile)
@@ -61,7 +181,10 @@ pub(crate) fn run(cli: &Cli, args: &PlayArgs) -> Result<(), Failure> {
         Some(path) => Some(CsvLog::create(path)?),
         None => None,
     };
-    let mut bus = open(&cli.link)?;
+    let mut bus = cli
+        .link
+        .open()
+        .map_err(|e| Failure::new(EXIT_OPEN, e.to_string()))?;
     let stop = Arc::new(AtomicBool::new(false));
     let flag = Arc::clone(&stop);
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
@@ -86,7 +209,7 @@ pub(crate) fn run(cli: &Cli, args: &PlayArgs) -> Result<(), Failure> {
             info.state.position.to_radians()
         ),
         Event::Configured if talk => eprintln!("configured from the profile"),
-        Event::Ramp { seconds } if talk => {
+        Event::Ramp { seconds, .. } if talk => {
             eprintln!("torque on; ramping to the first pose over {seconds:.1} s")
         }
         Event::Running {
@@ -117,11 +240,11 @@ pub(crate) fn run(cli: &Cli, args: &PlayArgs) -> Result<(), Failure> {
     if let Some(e) = csv_error {
         return Err(Failure::new(1, format!("writing the CSV log: {e}")));
     }
-    let report = result.map_err(play_failure)?;
-    summary(cli.json, &report, &config);
-    match report.reason {
+    let played = result.map_err(play_failure)?;
+    summary(cli.json, &played, &config);
+    match played.report.reason {
         StopReason::Finished => Ok(()),
-        reason => Err(Failure::quiet(reason.exit_code())),
+        reason => Err(Failure::quiet(exit_code(&reason))),
     }
 }
 
@@ -169,25 +292,25 @@ fn profile(args: &PlayArgs) -> Result<Profile, Failure> {
 
 fn play_failure(e: PlayError<std::io::Error>) -> Failure {
     let message = e.to_string();
-    let code = match e {
-        PlayError::Genome(_) => EXIT_GENOME,
-        PlayError::ServoId(_) | PlayError::Config(_) | PlayError::Profile(_) => 2,
+    let code = match &e {
+        PlayError::Genome(_) | PlayError::Controller(_) => EXIT_GENOME,
+        PlayError::ServoId(_) | PlayError::Settings(_) | PlayError::Profile(_) => 2,
         PlayError::Startup(StartupError::Missing { .. }) => 3,
         PlayError::Startup(StartupError::ServoError { .. }) => 4,
-        PlayError::Startup(StartupError::Bus(b)) => bus_failure(b).code,
+        PlayError::Startup(StartupError::Bus(b)) => bus_failure(b).0,
         PlayError::Startup(_) => EXIT_STARTUP,
-        PlayError::Bus { error, .. } => bus_failure(error).code,
+        PlayError::Bus { error, .. } => bus_failure(error).0,
     };
     Failure::new(code, message)
 }
 
-fn summary(json: bool, r: &Report, config: &PlayConfig) {
-    let t = &r.timing;
+fn summary(json: bool, played: &Played<{ controller::BIOLOID_JOINTS }>, config: &PlayConfig) {
+    let (r, t) = (&played.report, &played.timing);
     let us = |d: std::time::Duration| d.as_micros() as u64;
     if json {
         let v = json!({
             "reason": r.reason.to_string(),
-            "exit": r.reason.exit_code(),
+            "exit": exit_code(&r.reason),
             "net_updates": r.net_updates,
             "goal_writes": r.goal_writes,
             "ramp_s": r.ramp_s,
@@ -252,7 +375,7 @@ impl CsvLog {
         let file = File::create(&part)
             .map_err(|e| Failure::new(1, format!("cannot create {}: {e}", part.display())))?;
         let mut out = BufWriter::new(file);
-        writeln!(out, "{}", Sample::CSV_HEADER)
+        writeln!(out, "{}", play::CSV_HEADER)
             .map_err(|e| Failure::new(1, format!("cannot write {}: {e}", part.display())))?;
         Ok(CsvLog {
             out,
@@ -262,7 +385,7 @@ impl CsvLog {
     }
 
     fn row(&mut self, s: &Sample) -> std::io::Result<()> {
-        writeln!(self.out, "{}", s.csv_row())
+        writeln!(self.out, "{}", csv_row(s))
     }
 
     fn finish(mut self) -> Result<(), Failure> {
@@ -270,5 +393,51 @@ impl CsvLog {
         self.out.flush().map_err(fail)?;
         self.out.get_ref().sync_all().map_err(fail)?;
         std::fs::rename(&self.part, &self.path).map_err(fail)
+    }
+}
+
+/// An error with the exit status it maps to.
+struct Failure {
+    code: u8,
+    /// Empty when the command has already said why.
+    message: String,
+}
+
+impl Failure {
+    fn new(code: u8, message: impl Into<String>) -> Failure {
+        Failure {
+            code,
+            message: message.into(),
+        }
+    }
+
+    /// An exit status whose reason is already printed.
+    fn quiet(code: u8) -> Failure {
+        Failure::new(code, String::new())
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(&cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) if f.message.is_empty() => ExitCode::from(f.code),
+        Err(f) => {
+            if cli.json {
+                println!("{}", json!({ "error": f.message, "exit": f.code }));
+            } else {
+                eprintln!("play: {}", f.message);
+            }
+            ExitCode::from(f.code)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn cli_is_consistent() {
+        use clap::CommandFactory;
+        super::Cli::command().debug_assert();
     }
 }

@@ -1,254 +1,44 @@
-//! The player against an in-process virtual bus on a fake clock: fast and
-//! deterministic. Every byte the player writes is recorded and decoded, and the
-//! goals are checked against an independent run of the controller.
+//! The sequence with the host player's monitoring policy ([`Monitoring::Rate`])
+//! against an in-process virtual bus on a fake clock: fast and deterministic. Every
+//! byte the supervisor writes is recorded and decoded, and the goals are checked
+//! against an independent run of the controller.
 
-use std::cell::{Cell, RefCell};
 use std::convert::Infallible;
-use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use controller::{BIOLOID_19, BioloidController, ControllerError, Genome, GenomeFileError};
-use servo_bus::decoder::Decoder;
-use servo_bus::instruction::{Instruction, InstructionRepr};
-use servo_bus::play::{self, Event, PlayConfig, PlayError, Report, Spin, StopReason};
-use servo_bus::startup::{Profile, StartupError};
-use servo_bus::virtual_bus::{ControlTable, LinearPlant, ServoPlant, VirtualBus};
-use servo_bus::{Bus, Config, Id, Instant, PositionTicks, StatusError, registers};
+use servo_bus::startup::StartupError;
+use servo_bus::{Id, PositionTicks, StatusError, registers};
+use supervisor::{Error, Event, Monitoring, Settings, Spin, StopReason};
 
-const GOLDEN: &str = include_str!("../../controller/tests/golden/genome.json");
+type Report = supervisor::Report<19>;
 
-/// Microseconds, shared by the clock and the link; each reading moves it 20 µs.
-type Time = Rc<Cell<u64>>;
+mod common;
+use common::{Fault, Rig, all_ids, expected_ticks, goal_writes, golden, packets, rig};
 
-struct FakeClock(Time);
-
-impl servo_bus::Clock for FakeClock {
-    fn now(&mut self) -> Instant {
-        let t = self.0.get();
-        self.0.set(t + 20);
-        Instant::from_micros(t)
-    }
-}
-
-/// A plant that moves like [`LinearPlant`] and raises an error or a temperature
-/// on one servo from a given time on.
-struct Plant {
-    inner: LinearPlant<19>,
-    elapsed: Duration,
-    fault: Option<(Duration, usize, Fault)>,
-}
-
-#[derive(Clone, Copy)]
-enum Fault {
-    Error(StatusError),
-    Temperature(u8),
-}
-
-impl ServoPlant for Plant {
-    fn advance(&mut self, servos: &mut [ControlTable], dt: Duration) {
-        self.inner.advance(servos, dt);
-        self.elapsed += dt;
-        if let Some((at, index, fault)) = self.fault {
-            if self.elapsed >= at {
-                match fault {
-                    Fault::Error(e) => servos[index].set_hardware_error(e),
-                    Fault::Temperature(c) => {
-                        servos[index].set(&registers::PRESENT_TEMPERATURE, u16::from(c))
-                    }
-                }
-            }
-        }
-    }
-}
-
-/// The virtual bus as a link that follows the fake clock and records every byte
-/// written to it.
-struct Link {
-    vb: VirtualBus<Plant, 19>,
-    time: Time,
-    written: Rc<RefCell<Vec<u8>>>,
-    silent_from: Option<(u64, u8)>,
-    /// Once, at this time, the host stalls for 300 ms (a descheduled process).
-    stall_at: Option<u64>,
-}
-
-impl Link {
-    fn tick(&mut self) {
-        let now = self.time.get();
-        if let Some((at, id)) = self.silent_from {
-            if now >= at {
-                self.vb.set_silent(id, true);
-            }
-        }
-        self.vb.advance_to(Instant::from_micros(now));
-    }
-}
-
-impl embedded_io::ErrorType for Link {
-    type Error = Infallible;
-}
-
-impl embedded_io::Write for Link {
-    fn write(&mut self, buf: &[u8]) -> Result<usize, Infallible> {
-        self.tick();
-        self.written.borrow_mut().extend_from_slice(buf);
-        self.vb.write(buf)
-    }
-    fn flush(&mut self) -> Result<(), Infallible> {
-        Ok(())
-    }
-}
-
-impl embedded_io::Read for Link {
-    fn read(&mut self, buf: &mut [u8]) -> Result<usize, Infallible> {
-        // Only reads of replies stall, so the stall lands inside a monitoring read.
-        if let Some(at) = self.stall_at {
-            if self.time.get() >= at {
-                self.time.set(self.time.get() + 300_000);
-                self.stall_at = None;
-            }
-        }
-        self.tick();
-        self.vb.read(buf)
-    }
-}
-
-impl embedded_io::ReadReady for Link {
-    fn read_ready(&mut self) -> Result<bool, Infallible> {
-        self.tick();
-        self.vb.read_ready()
-    }
-}
-
-struct Rig {
-    bus: Bus<Link, FakeClock>,
-    written: Rc<RefCell<Vec<u8>>>,
-}
-
-fn rig(ids: &[u8], fault: Option<(Duration, usize, Fault)>) -> Rig {
-    let plant = Plant {
-        inner: LinearPlant::default(),
-        elapsed: Duration::ZERO,
-        fault,
-    };
-    let time: Time = Rc::new(Cell::new(0));
-    let written = Rc::new(RefCell::new(Vec::new()));
-    let link = Link {
-        vb: VirtualBus::new(ids, plant).unwrap(),
-        time: Rc::clone(&time),
-        written: Rc::clone(&written),
-        silent_from: None,
-        stall_at: None,
-    };
-    let config = Config {
-        margin: Duration::from_millis(2),
-        ..Config::default()
-    };
-    Rig {
-        bus: Bus::new(link, FakeClock(time), config),
-        written,
-    }
-}
-
-fn all_ids() -> Vec<u8> {
-    (1..=19).collect()
-}
-
-fn golden() -> Genome {
-    Genome::from_json(GOLDEN).unwrap()
-}
-
-fn run(
-    rig: &mut Rig,
-    genome: &Genome,
-    config: &PlayConfig,
-) -> Result<Report, PlayError<Infallible>> {
+fn run(rig: &mut Rig, genome: &Genome, settings: &Settings) -> Result<Report, Error<Infallible>> {
     let stop = AtomicBool::new(false);
-    play::play(
+    supervisor::run(
         &mut rig.bus,
         genome,
         &BIOLOID_19,
-        &Profile::default(),
-        config,
+        settings,
         &mut Spin,
         &stop,
         &mut |_| {},
     )
 }
 
-fn seconds(s: f32) -> PlayConfig {
-    PlayConfig {
-        seconds: Some(s),
+/// `s` seconds of the golden genome's 10 Hz gait, the player's monitoring at 5
+/// sweeps a second, a short hold.
+fn seconds(s: u64) -> Settings {
+    Settings {
+        net_updates: Some(10 * s),
+        monitoring: Monitoring::Rate { sweeps_hz: 5.0 },
         hold_s: 0.2,
-        ..PlayConfig::default()
+        ..Settings::default()
     }
-}
-
-/// A SYNC_WRITE's start address, data length per servo and blocks.
-type Sync = (u8, u8, Vec<u8>);
-
-/// Every instruction packet written, decoded: code, bytes, SYNC_WRITE content.
-fn packets(bytes: &[u8]) -> Vec<(u8, Vec<u8>, Option<Sync>)> {
-    let mut out = Vec::new();
-    let mut d = Decoder::new();
-    let mut rest = bytes;
-    loop {
-        let (used, event) = d.feed(rest);
-        rest = &rest[used..];
-        match event {
-            None => break,
-            Some(Ok(p)) => {
-                let repr = InstructionRepr::parse(&p).unwrap();
-                let sync = match repr.instruction {
-                    Instruction::SyncWrite(s) => {
-                        Some((s.address(), s.data_len(), s.blocks().to_vec()))
-                    }
-                    _ => None,
-                };
-                out.push((p.code(), p.as_bytes().to_vec(), sync));
-            }
-            Some(Err(e)) => panic!("the player wrote a bad packet: {e:?}"),
-        }
-    }
-    out
-}
-
-/// The goal SYNC_WRITEs, each as 19 (id, ticks).
-fn goal_writes(bytes: &[u8]) -> Vec<Vec<(u8, u16)>> {
-    packets(bytes)
-        .into_iter()
-        .filter_map(|(_, _, s)| s)
-        .filter(|(address, _, _)| *address == registers::GOAL_POSITION.address)
-        .map(|(_, len, blocks)| {
-            assert_eq!(len, 2);
-            blocks
-                .chunks(3)
-                .map(|b| (b[0], u16::from_le_bytes([b[1], b[2]])))
-                .collect()
-        })
-        .collect()
-}
-
-/// Independent of the player: the tick nearest the target, then moved inward to the
-/// nearest tick whose angle is within the joint's limits (found by brute force).
-fn expected_ticks(targets: &[f32; 19]) -> Vec<(u8, u16)> {
-    BIOLOID_19
-        .joints
-        .iter()
-        .zip(targets)
-        .map(|(j, &t)| {
-            let inside: Vec<u16> = (0..=1023u16)
-                .filter(|&x| {
-                    let r = PositionTicks(x).to_radians();
-                    r >= j.min_rad && r <= j.max_rad
-                })
-                .collect();
-            let (lo, hi) = (inside[0], inside[inside.len() - 1]);
-            let nearest = PositionTicks::from_radians(t).unwrap().0;
-            (j.servo_id, nearest.clamp(lo, hi))
-        })
-        .collect()
 }
 
 /// Writes before the gait: the hold at the present pose, then the ramp and settle.
@@ -262,7 +52,7 @@ fn gait_part(writes: &[Vec<(u8, u16)>], report: &Report) -> Vec<Vec<(u8, u16)>> 
 #[test]
 fn every_goal_write_is_the_controllers_targets_for_that_net_update() {
     let mut rig = rig(&all_ids(), None);
-    let report = run(&mut rig, &golden(), &seconds(3.0)).unwrap();
+    let report = run(&mut rig, &golden(), &seconds(3)).unwrap();
     assert_eq!(report.reason, StopReason::Finished);
     assert_eq!(report.net_updates, 30);
     assert_eq!(report.goal_writes, 31, "step 0 and 30 net updates");
@@ -282,14 +72,14 @@ fn every_goal_write_is_the_controllers_targets_for_that_net_update() {
 #[test]
 fn interpolated_writes_keep_the_net_updates_exact_and_lie_between_them() {
     let mut rig = rig(&all_ids(), None);
-    let config = PlayConfig {
+    let config = Settings {
         bus_rate_hz: Some(40.0),
-        ..seconds(2.0)
+        ..seconds(2)
     };
     let report = run(&mut rig, &golden(), &config).unwrap();
     assert_eq!(report.net_updates, 20);
     assert_eq!(report.goal_writes, 81);
-    assert_eq!(report.timing.skipped, 0);
+    assert_eq!(report.skipped, 0);
     let writes = goal_writes(&rig.written.borrow());
     let gait = gait_part(&writes, &report);
     let mut c = BioloidController::new(&golden(), &BIOLOID_19).unwrap();
@@ -330,7 +120,7 @@ fn goals_are_clamped_inward_at_the_layout_and_angle_limits() {
         .servo_mut(13)
         .unwrap()
         .set(&registers::CCW_ANGLE_LIMIT, 600);
-    let report = run(&mut rig, &genome, &seconds(1.0)).unwrap();
+    let report = run(&mut rig, &genome, &seconds(1)).unwrap();
     assert_eq!(report.reason, StopReason::Finished);
     let writes = goal_writes(&rig.written.borrow());
     for w in &writes {
@@ -358,9 +148,9 @@ fn a_genome_for_another_layout_is_refused_before_any_byte_is_sent() {
     other.joints[12].max_rad = 1.9;
     let genome = Genome::for_layout(*golden().genes(), &other).unwrap();
     let mut rig = rig(&all_ids(), None);
-    let e = run(&mut rig, &genome, &seconds(1.0)).unwrap_err();
+    let e = run(&mut rig, &genome, &seconds(1)).unwrap_err();
     match &e {
-        PlayError::Genome(ControllerError::Incompatible(GenomeFileError::LayoutMismatch {
+        Error::Controller(ControllerError::Incompatible(GenomeFileError::LayoutMismatch {
             expected,
             found,
         })) => {
@@ -395,9 +185,9 @@ fn nothing_moved(rig: &Rig) {
 fn start_up_fails_on_a_missing_servo() {
     let ids: Vec<u8> = (1..=18).collect();
     let mut rig = rig(&ids, None);
-    let e = run(&mut rig, &golden(), &seconds(1.0)).unwrap_err();
+    let e = run(&mut rig, &golden(), &seconds(1)).unwrap_err();
     assert!(
-        matches!(e, PlayError::Startup(StartupError::Missing { id }) if id.raw() == 19),
+        matches!(e, Error::Startup(StartupError::Missing { id }) if id.raw() == 19),
         "{e:?}"
     );
     assert!(e.to_string().contains("servo 19"), "{e}");
@@ -409,9 +199,9 @@ fn start_up_fails_on_a_servo_that_is_not_an_ax12() {
     let mut rig = rig(&all_ids(), None);
     let vb = &mut rig.bus.transport_mut().vb;
     vb.servo_mut(7).unwrap().set(&registers::MODEL_NUMBER, 29); // an MX-28
-    let e = run(&mut rig, &golden(), &seconds(1.0)).unwrap_err();
+    let e = run(&mut rig, &golden(), &seconds(1)).unwrap_err();
     assert!(
-        matches!(e, PlayError::Startup(StartupError::WrongModel { id, model: 29 }) if id.raw() == 7),
+        matches!(e, Error::Startup(StartupError::WrongModel { id, model: 29 }) if id.raw() == 7),
         "{e:?}"
     );
     nothing_moved(&rig);
@@ -424,9 +214,9 @@ fn start_up_fails_on_a_low_voltage() {
     vb.servo_mut(11)
         .unwrap()
         .set(&registers::PRESENT_VOLTAGE, 84);
-    let e = run(&mut rig, &golden(), &seconds(1.0)).unwrap_err();
+    let e = run(&mut rig, &golden(), &seconds(1)).unwrap_err();
     assert!(
-        matches!(e, PlayError::Startup(StartupError::Voltage { id, raw: 84 }) if id.raw() == 11),
+        matches!(e, Error::Startup(StartupError::Voltage { id, raw: 84 }) if id.raw() == 11),
         "{e:?}"
     );
     assert!(e.to_string().contains("8.4 V"), "{e}");
@@ -444,7 +234,15 @@ fn torque_goes_on_holding_the_present_pose_then_the_ramp_starts_from_it() {
     vb.servo_mut(13)
         .unwrap()
         .set(&registers::PRESENT_POSITION, 400);
-    let report = run(&mut rig, &golden(), &seconds(0.5)).unwrap();
+    let report = run(
+        &mut rig,
+        &golden(),
+        &Settings {
+            net_updates: Some(5),
+            ..seconds(1)
+        },
+    )
+    .unwrap();
     let all = packets(&rig.written.borrow());
     let first_goal = all
         .iter()
@@ -494,7 +292,7 @@ fn overload_stops_safely() {
         Fault::Error(StatusError::OVERLOAD),
     ));
     let mut rig = rig(&all_ids(), fault);
-    let report = run(&mut rig, &golden(), &seconds(20.0)).unwrap();
+    let report = run(&mut rig, &golden(), &seconds(20)).unwrap();
     let id5 = Id::servo(5).unwrap();
     assert_eq!(
         report.reason,
@@ -503,7 +301,6 @@ fn overload_stops_safely() {
             error: StatusError::OVERLOAD
         }
     );
-    assert_eq!(report.reason.exit_code(), 10);
     assert!(report.net_updates < 40, "{}", report.net_updates);
     assert_torque_off(&rig);
 }
@@ -512,13 +309,12 @@ fn overload_stops_safely() {
 fn overheating_reading_stops_safely() {
     let fault = Some((Duration::from_secs(4), 8, Fault::Temperature(67)));
     let mut rig = rig(&all_ids(), fault);
-    let report = run(&mut rig, &golden(), &seconds(20.0)).unwrap();
+    let report = run(&mut rig, &golden(), &seconds(20)).unwrap();
     assert!(
         matches!(report.reason, StopReason::OutOfRange { id, .. } if id.raw() == 9),
         "{:?}",
         report.reason
     );
-    assert_eq!(report.reason.exit_code(), 12);
     assert_torque_off(&rig);
 }
 
@@ -526,14 +322,13 @@ fn overheating_reading_stops_safely() {
 fn a_servo_that_stops_answering_stops_safely() {
     let mut rig = rig(&all_ids(), None);
     rig.bus.transport_mut().silent_from = Some((4_000_000, 9));
-    let report = run(&mut rig, &golden(), &seconds(20.0)).unwrap();
+    let report = run(&mut rig, &golden(), &seconds(20)).unwrap();
     assert_eq!(
         report.reason,
         StopReason::Silent {
             id: Id::servo(9).unwrap()
         }
     );
-    assert_eq!(report.reason.exit_code(), 11);
     // Read every 0.2 s: three misses in a row, then on until a second without answer.
     assert!(
         (5..=7).contains(&report.missed_reads),
@@ -553,12 +348,11 @@ fn the_stop_flag_stops_safely() {
     let mut rig = rig(&all_ids(), None);
     let stop = AtomicBool::new(false);
     let mut gait_samples = 0;
-    let report = play::play(
+    let report = supervisor::run(
         &mut rig.bus,
         &golden(),
         &BIOLOID_19,
-        &Profile::default(),
-        &seconds(20.0),
+        &seconds(20),
         &mut Spin,
         &stop,
         &mut |e| {
@@ -572,7 +366,6 @@ fn the_stop_flag_stops_safely() {
     )
     .unwrap();
     assert_eq!(report.reason, StopReason::Interrupted);
-    assert_eq!(report.reason.exit_code(), 130);
     assert!(gait_samples >= 1);
     assert!(
         (10..=12).contains(&report.net_updates),
@@ -587,12 +380,11 @@ fn monitoring_reads_every_servo_and_the_fake_schedule_is_on_time() {
     let mut rig = rig(&all_ids(), None);
     let mut seen = [0u32; 20];
     let stop = AtomicBool::new(false);
-    let report = play::play(
+    let report = supervisor::run(
         &mut rig.bus,
         &golden(),
         &BIOLOID_19,
-        &Profile::default(),
-        &seconds(4.0),
+        &seconds(4),
         &mut Spin,
         &stop,
         &mut |e| {
@@ -611,19 +403,19 @@ fn monitoring_reads_every_servo_and_the_fake_schedule_is_on_time() {
     assert!((4.5..=5.5).contains(&report.sweeps_per_s(1.0)));
     // The fake clock moves 20 µs a reading: lateness is a few readings at most.
     assert!(
-        report.timing.max < Duration::from_micros(200),
+        report.max_late < Duration::from_micros(200),
         "{:?}",
-        report.timing
+        report.max_late
     );
-    assert_eq!(report.timing.overruns, 0);
+    assert_eq!(report.overruns, 0);
 }
 
 #[test]
 fn speedup_shortens_the_wall_schedule_not_the_gait() {
     let mut rig = rig(&all_ids(), None);
-    let config = PlayConfig {
+    let config = Settings {
         speedup: 4.0,
-        ..seconds(4.0)
+        ..seconds(4)
     };
     let report = run(&mut rig, &golden(), &config).unwrap();
     assert_eq!(report.net_updates, 40);
@@ -632,24 +424,28 @@ fn speedup_shortens_the_wall_schedule_not_the_gait() {
 }
 
 #[test]
-fn bad_play_configs_are_refused() {
+fn bad_settings_are_refused() {
     for config in [
-        PlayConfig {
+        Settings {
             bus_rate_hz: Some(15.0),
-            ..seconds(1.0)
+            ..seconds(1)
         },
-        PlayConfig {
+        Settings {
             speedup: 0.0,
-            ..seconds(1.0)
+            ..seconds(1)
         },
-        PlayConfig {
-            monitor_hz: 0.0,
-            ..seconds(1.0)
+        Settings {
+            monitoring: Monitoring::Rate { sweeps_hz: 0.0 },
+            ..seconds(1)
+        },
+        Settings {
+            hold_s: f32::NAN,
+            ..seconds(1)
         },
     ] {
         let mut rig = rig(&all_ids(), None);
         let e = run(&mut rig, &golden(), &config).unwrap_err();
-        assert!(matches!(e, PlayError::Config(_)), "{e:?}");
+        assert!(matches!(e, Error::Settings(_)), "{e:?}");
         assert!(rig.written.borrow().is_empty());
     }
 }
@@ -662,12 +458,11 @@ fn monitoring_resumes_after_one_stalled_read() {
     rig.bus.transport_mut().stall_at = Some(5_000_000);
     let stop = AtomicBool::new(false);
     let mut last_read = 0.0f64;
-    let report = play::play(
+    let report = supervisor::run(
         &mut rig.bus,
         &golden(),
         &BIOLOID_19,
-        &Profile::default(),
-        &seconds(8.0),
+        &seconds(8),
         &mut Spin,
         &stop,
         &mut |e| {
@@ -678,6 +473,6 @@ fn monitoring_resumes_after_one_stalled_read() {
     )
     .unwrap();
     assert_eq!(report.reason, StopReason::Finished);
-    assert!(report.timing.overruns >= 1, "the stall is seen as lateness");
+    assert!(report.overruns >= 1, "the stall is seen as lateness");
     assert!(last_read > 7.5, "last monitoring read at {last_read} s");
 }
