@@ -1,7 +1,8 @@
 //! The walker on an STM32F103 (ROBOTIS OpenCM9.04): 8 MHz crystal, 72 MHz core,
 //! the AX-12A bus on USART1 (PA9 TX, PA10 RX) at 1 Mbps through the board's
 //! tri-state buffer, whose direction is `DIR_PIN` (high: transmit). The walk itself
-//! is [`walker::walk`]; this file only binds it to the chip.
+//! is [`walker::walk`] (the `supervisor` crate's sequence); this file only binds it to
+//! the chip.
 //!
 //! A refused genome or a failed start-up halts with nothing (or torque off) sent; the
 //! user LED stays off. After a safe stop the core sleeps.
@@ -16,7 +17,7 @@ use cortex_m_rt::entry;
 use embedded_hal::digital::OutputPin;
 use servo_bus::{Bus, Config};
 use stm32f1xx_hal::{pac, prelude::*, rcc, serial};
-use walker::{Settings, systick};
+use walker::systick;
 
 /// The core clock: HSE 8 MHz × PLL 9 (RM0008 §7.2: 72 MHz is the F103's maximum).
 const SYSCLK_HZ: u32 = 72_000_000;
@@ -62,13 +63,12 @@ fn main() -> ! {
         ..Config::default()
     };
     let mut bus = Bus::new(port, systick::now, config);
-    let mut ticker = systick::SysTickTicker::new();
+    let mut pace = systick::SysTickPace::new();
     let _ = walker::walk(
         &mut bus,
-        walker::GENOME,
         &BIOLOID_19,
-        &Settings::default(),
-        &mut ticker,
+        &walker::settings(None),
+        &mut pace,
         &mut |_| {},
     );
     halt()

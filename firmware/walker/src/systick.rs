@@ -1,23 +1,22 @@
-//! A Cortex-M time base and net-rate ticker on SysTick, for any board: a millisecond
+//! A Cortex-M time base and a pace on SysTick, for any board: a millisecond
 //! count kept by the SysTick interrupt, refined by its down-counter. Wraps after 2³²
 //! ms (49 days). [`start`] once, then [`now`] is a [`servo_bus::Clock`] (a plain
-//! `fn() -> Instant`) and [`SysTickTicker`] paces the controller.
+//! `fn() -> Instant`) and [`SysTickPace`] waits for the supervisor's deadlines.
 //!
 //! The count is only as good as the interrupts: a period that ends while the last
 //! one's interrupt is still pending is not counted, and the clock falls a millisecond
 //! behind. On silicon that takes interrupts masked for over a millisecond (this
 //! firmware masks them for microseconds at most). QEMU loses periods whenever the host
 //! runs it late: on a loaded 2-core host the count ran 5–17 % slow, by a different
-//! amount each run. A board can keep SysTick's wake-ups and put the ticker's deadlines
-//! on a better clock: [`SysTickTicker::with_clock`].
+//! amount each run. A board can keep SysTick's wake-ups and put the deadlines on a
+//! better clock: give the bus that clock; [`SysTickPace`] waits on the bus's clock.
 
 use core::sync::atomic::{AtomicU32, Ordering};
 
 use cortex_m::peripheral::{SYST, syst::SystClkSource};
 use cortex_m_rt::exception;
-use servo_bus::Instant;
-
-use crate::Ticker;
+use servo_bus::{Clock, Instant};
+use supervisor::Pace;
 
 static MILLIS: AtomicU32 = AtomicU32::new(0);
 /// SysTick reload value, set by [`start`].
@@ -59,64 +58,35 @@ pub fn now() -> Instant {
     }
 }
 
-/// Deadlines every `1 / hz` seconds on the SysTick time base (or another clock),
-/// sleeping (WFI) until each; the SysTick interrupt wakes the core every millisecond.
-#[derive(Debug)]
-pub struct SysTickTicker {
-    clock: fn() -> Instant,
-    period_us: u64,
-    next: u64,
+/// Waits for each deadline asleep (WFI); the SysTick interrupt wakes the core every
+/// millisecond. The deadlines are on the bus's clock, whichever the board gives it
+/// ([`now`], or a better one: a wake-up that comes late only makes that write late,
+/// where a lost interrupt would slow [`now`] for good).
+#[derive(Debug, Default)]
+pub struct SysTickPace {
     max_late_us: u64,
 }
 
-impl Default for SysTickTicker {
-    fn default() -> Self {
-        SysTickTicker::new()
-    }
-}
-
-impl SysTickTicker {
-    /// A ticker on [`now`]; [`Ticker::start`] sets its rate.
+impl SysTickPace {
+    /// A pace; [`start`] SysTick first, or nothing wakes the core.
     pub fn new() -> Self {
-        SysTickTicker::with_clock(now)
+        SysTickPace::default()
     }
 
-    /// A ticker whose deadlines are on `clock` (which must never go backwards), still
-    /// woken by the SysTick interrupt ([`start`] it first): a wake-up that comes late
-    /// only makes that tick late, where a lost interrupt would slow [`now`] for good.
-    pub fn with_clock(clock: fn() -> Instant) -> Self {
-        SysTickTicker {
-            clock,
-            period_us: 0,
-            next: 0,
-            max_late_us: 0,
-        }
-    }
-
-    /// The latest [`Ticker::wait`] returned after its deadline, µs: how late a goal
+    /// The latest [`Pace::wait_until`] returned after its deadline, µs: how late a goal
     /// write could have gone out.
     pub fn max_late_us(&self) -> u64 {
         self.max_late_us
     }
 }
 
-impl Ticker for SysTickTicker {
-    fn start(&mut self, hz: f32) {
-        // The genome's net rate was validated; 50 Hz only guards a nonsense value.
-        let hz = if hz.is_finite() && hz > 0.0 { hz } else { 50.0 };
-        self.period_us = ((1e6 / hz) as u64).max(1);
-        self.next = (self.clock)().total_micros() + self.period_us;
-    }
-
-    fn wait(&mut self) -> u32 {
-        let mut t = (self.clock)().total_micros();
-        while t < self.next {
+impl Pace for SysTickPace {
+    fn wait_until<C: Clock>(&mut self, clock: &mut C, deadline: Instant) {
+        let mut t = clock.now();
+        while t < deadline {
             cortex_m::asm::wfi();
-            t = (self.clock)().total_micros();
+            t = clock.now();
         }
-        self.max_late_us = self.max_late_us.max(t - self.next);
-        let late = ((t - self.next) / self.period_us.max(1)) as u32;
-        self.next += self.period_us.max(1) * (u64::from(late) + 1);
-        late
+        self.max_late_us = self.max_late_us.max((t - deadline).as_micros() as u64);
     }
 }

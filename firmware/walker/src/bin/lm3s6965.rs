@@ -8,7 +8,7 @@
 //! SysTick interrupts when the host runs it late, and that count fell 5–17 % behind the
 //! host's time on a loaded machine, so the gait ran that much slower than a host peer
 //! (`sim-harness serve`, whose robot runs in real time) expects. SysTick still wakes
-//! the core.
+//! the core ([`systick::SysTickPace`] sleeps until each deadline on the bus's clock).
 #![no_std]
 #![no_main]
 
@@ -21,14 +21,14 @@ use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hio};
 use panic_semihosting as _;
 use servo_bus::{Bus, Config};
-use walker::{Event, Settings, systick};
+use walker::{Event, systick};
 
 /// System clock after reset as QEMU models it: 5 ns × (SYSDIV + 1) with RCC's reset
 /// SYSDIV of 15, i.e. 80 ns, 12.5 MHz (QEMU hw/arm/stellaris.c,
 /// `ssys_calculate_system_clock`).
 const SYSCLK_HZ: u32 = 12_500_000;
 /// Net updates this board runs before a normal stop: a bounded run for QEMU.
-const NET_UPDATES: u32 = 120;
+const NET_UPDATES: u64 = 120;
 
 #[entry]
 fn main() -> ! {
@@ -63,30 +63,33 @@ fn main() -> ! {
         ..Config::default()
     };
     let mut bus = Bus::new(uart, clock, config);
-    let settings = Settings {
-        net_updates: Some(NET_UPDATES),
-        ..Settings::default()
-    };
-    let mut ticker = systick::SysTickTicker::with_clock(clock);
+    let settings = walker::settings(Some(NET_UPDATES));
+    let mut pace = systick::SysTickPace::new();
+    let mut checked = 0usize;
     let result = walker::walk(
         &mut bus,
-        walker::GENOME,
         &BIOLOID_19,
         &settings,
-        &mut ticker,
+        &mut pace,
         &mut |e| match e {
-            Event::GenomeOk { net_rate_hz } => log(format_args!("genome ok: {net_rate_hz} Hz")),
-            Event::Checked { servos } => log(format_args!("checked {servos} servos")),
-            Event::Configured => log(format_args!("configured")),
-            Event::Ramp { ticks } => log(format_args!("torque on, ramp {ticks} ticks")),
-            Event::Running => log(format_args!("running")),
+            Event::Checked(_) => checked += 1,
+            Event::Configured => {
+                log(format_args!("checked {checked} servos"));
+                log(format_args!("configured"));
+            }
+            Event::Ramp { slots, .. } => log(format_args!("torque on, ramp {slots} ticks")),
+            Event::Running { net_rate_hz, .. } => log(format_args!("running: {net_rate_hz} Hz")),
             Event::Stopping(r) => log(format_args!("stopping: {r:?}")),
+            Event::Wrote { .. } | Event::Sample(_) => {}
         },
     );
     match result {
-        Ok(report) => {
-            log(format_args!("walked: {report:?}"));
-            let late = ticker.max_late_us();
+        Ok(r) => {
+            log(format_args!(
+                "walked: {:?} after {} net updates; ramp {} ticks; {} reads missed",
+                r.reason, r.net_updates, r.ramp_slots, r.missed_reads
+            ));
+            let late = pace.max_late_us();
             log(format_args!("latest tick: {late} us after its deadline"));
             exit(true)
         }
