@@ -28,6 +28,7 @@ use rapier3d::prelude::*;
 
 use crate::model::{LinkGroup, RobotModel};
 use crate::servo::{Ax12, Ax12Params, Ax12Registers};
+use servo_bus::startup::GoalLimits;
 
 /// Collision group of the floor.
 const FLOOR: Group = Group::GROUP_1;
@@ -359,10 +360,16 @@ impl World {
         }
         let servos: Vec<Ax12> = params
             .iter()
-            .map(|p| {
+            .zip(model.servos())
+            .map(|(p, joint)| {
                 let mut s = Ax12::new(*p, 0.0);
                 s.registers.cw_compliance_slope = cfg.compliance_slope;
                 s.registers.ccw_compliance_slope = cfg.compliance_slope;
+                // Goals as the player sends them: the joint's limits rounded inward.
+                let id = servo_bus::Id::servo(joint.servo_id).unwrap_or(servo_bus::Id::BROADCAST);
+                if let Some(l) = GoalLimits::from_radians(id, joint.lower_rad, joint.upper_rad) {
+                    s.goal_limits = l;
+                }
                 s
             })
             .collect();
@@ -696,7 +703,7 @@ impl World {
             if let Some((_, goals)) = self.bus.pop_front() {
                 for (k, g) in goals {
                     if let Some(s) = self.servos.get_mut(k) {
-                        s.registers.set_goal_rad(g);
+                        s.set_goal_rad(g);
                     }
                 }
             }
