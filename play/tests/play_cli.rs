@@ -10,10 +10,10 @@ use std::thread;
 use std::time::Duration;
 
 use controller::{BIOLOID_19, BioloidController, Genome};
-use integration_tests::wait_with_timeout;
 use servo_bus::emulator::{Emulator, EmulatorHandle};
 use servo_bus::startup::GoalLimits;
 use servo_bus::{Config, Id, PositionTicks, registers};
+use test_support::wait_with_timeout;
 
 /// The `play` binary of this build.
 const BIN: &str = env!("CARGO_BIN_EXE_play");

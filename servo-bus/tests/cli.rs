@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 mod common;
 use common::{BIN, Emulate};
-use integration_tests::wait_with_timeout;
+use test_support::wait_with_timeout;
 
 const LIMIT: Duration = Duration::from_secs(20);
 

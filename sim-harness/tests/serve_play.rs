@@ -12,7 +12,7 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 use controller::Genome;
-use integration_tests::wait_with_timeout;
+use test_support::wait_with_timeout;
 
 /// Robot seconds of gait.
 const SECONDS: f64 = 10.0;

@@ -6,7 +6,7 @@ use std::process::Command;
 use std::time::Duration;
 
 use controller::{BIOLOID_19, BioloidController, Genome, GenomeFile};
-use integration_tests::{locked_version, run_with_timeout, workspace_root};
+use test_support::{locked_version, run_with_timeout, workspace_root};
 
 fn host_trace(g: &Genome) -> Vec<String> {
     let mut c = BioloidController::new(g, &BIOLOID_19).expect("golden genome fits the Bioloid");

@@ -1,35 +1,29 @@
 //! The walking firmware (`firmware/walker`) on QEMU's lm3s6965evb, its UART0 on a Unix
-//! socket whose other end is this test: 19 AX-12As answering Protocol 1.0 and
-//! recording every packet. The goal positions the emulated Cortex-M3 puts on the wire
-//! must be, bit for bit, the ones the host computes for the same genome; a corrupt
-//! genome must be refused before a byte is sent; a servo error must bring a safe stop
-//! (the last goals again, then torque off).
+//! socket whose other end is this test: 19 AX-12As on `servo_bus`'s virtual bus (factory
+//! control tables, Protocol 1.0), every instruction packet recorded. The goal positions
+//! the emulated Cortex-M3 puts on the wire must be, bit for bit, the ones the host
+//! computes for the same genome; a corrupt genome must be refused before a byte is sent; a
+//! servo error must bring a safe stop (the last goals again, then torque off).
 //!
-//! The peer is written out here (the integration tests depend only on `controller`):
-//! the goal rule is `servo_bus::startup::GoalLimits::goal` with the servos' factory
-//! angle limits 0..=1023, restated below as an independent oracle.
+//! The goal rule is `servo_bus::startup::GoalLimits::goal` with the servos' factory angle
+//! limits 0..=1023, restated below as an independent oracle.
 
 use std::io::{Read, Write};
 use std::os::unix::net::UnixListener;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::sync::atomic::{AtomicU32, Ordering};
 use std::thread;
 use std::time::Duration;
 
 use controller::{BIOLOID_19, BIOLOID_JOINTS, BioloidController, Genome, Joint};
-use integration_tests::{run_with_timeout, workspace_root};
+use servo_bus::decoder::Decoder;
+use servo_bus::instruction::{Instruction, InstructionRepr};
+use servo_bus::virtual_bus::{ControlTable, LinearPlant, VirtualBus};
+use servo_bus::{Instant, StatusError, registers};
+use test_support::{run_with_timeout, workspace_root};
 
-const PING: u8 = 0x01;
-const READ: u8 = 0x02;
 const WRITE: u8 = 0x03;
-const SYNC_WRITE: u8 = 0x83;
 const BROADCAST: u8 = 0xFE;
-const GOAL_POSITION: u8 = 30;
-const MOVING_SPEED: u8 = 32;
-const TORQUE_ENABLE: u8 = 24;
-/// Status error bit 5, Overload (AX-12A e-manual, status packet).
-const OVERLOAD: u8 = 1 << 5;
 
 /// A servo that goes wrong mid-gait: from the `after`th goal packet on (the ramp's
 /// included), servo `id` ...
@@ -49,6 +43,15 @@ enum FaultKind {
     Hot,
 }
 
+impl FaultKind {
+    fn apply(self, servo: &mut ControlTable) {
+        match self {
+            FaultKind::Overload => servo.set_hardware_error(StatusError::OVERLOAD),
+            FaultKind::Hot => servo.set(&registers::PRESENT_TEMPERATURE, 66),
+        }
+    }
+}
+
 /// One packet the firmware sent that this test cares about.
 #[derive(Clone, Debug, PartialEq)]
 enum Sent {
@@ -60,60 +63,57 @@ enum Sent {
     Torque { id: u8, on: bool },
 }
 
-/// An AX-12A's control table after a factory reset (e-manual, control table).
-fn factory_table(id: u8) -> [u8; 50] {
-    let mut t = [0u8; 50];
-    let mut put16 = |a: usize, v: u16| t[a..a + 2].copy_from_slice(&v.to_le_bytes());
-    put16(0, 12); // Model Number
-    put16(8, 1023); // CCW Angle Limit
-    put16(14, 1023); // Max Torque
-    put16(30, 512); // Goal Position
-    put16(34, 1023); // Torque Limit
-    put16(36, 512); // Present Position
-    put16(48, 32); // Punch
-    t[2] = 24; // Firmware Version
-    t[3] = id;
-    t[4] = 1; // Baud Rate: 1 Mbps
-    t[5] = 250; // Return Delay Time: 500 µs
-    t[11] = 70; // Temperature Limit
-    t[12] = 60; // Min Voltage Limit
-    t[13] = 140; // Max Voltage Limit
-    t[16] = 2; // Status Return Level: all
-    t[17] = 36; // Alarm LED
-    t[18] = 36; // Shutdown
-    t[26] = 1; // CW Compliance Margin
-    t[27] = 1;
-    t[28] = 32; // Compliance Slope
-    t[29] = 32;
-    t[42] = 120; // Present Voltage: 12.0 V
-    t[43] = 40; // Present Temperature
-    t
+/// What an instruction packet was, if it is one this test records.
+fn recorded(bytes: &[u8], ids: &[u8]) -> Option<Sent> {
+    let mut d = Decoder::new();
+    let p = match d.feed(bytes).1 {
+        Some(Ok(p)) => p,
+        Some(Err(e)) => panic!("bad packet from the firmware ({e:?}): {bytes:02x?}"),
+        None => return None,
+    };
+    match InstructionRepr::parse(&p).ok()?.instruction {
+        Instruction::SyncWrite(s) => {
+            let mut values = vec![0u16; ids.len()];
+            for block in s.blocks().chunks(usize::from(s.data_len()) + 1) {
+                if let Some(k) = ids.iter().position(|&id| id == block[0]) {
+                    values[k] = u16::from_le_bytes([block[1], block[2]]);
+                }
+            }
+            match s.address() {
+                a if a == registers::GOAL_POSITION.address => Some(Sent::Goals(values)),
+                a if a == registers::MOVING_SPEED.address => Some(Sent::Speeds(values)),
+                _ => None,
+            }
+        }
+        _ if p.code() == WRITE && bytes[5] == registers::TORQUE_ENABLE.address => {
+            Some(Sent::Torque {
+                id: bytes[2],
+                on: bytes[6] != 0,
+            })
+        }
+        _ => None,
+    }
 }
 
-fn checksum(bytes: &[u8]) -> u8 {
-    !bytes.iter().fold(0u8, |s, b| s.wrapping_add(*b))
-}
-
-/// The servos' side of the bus: answers each instruction packet from `link` and
-/// records what it was sent, until the firmware hangs up, with the `fault` if any.
-fn serve(
-    mut link: impl Read + Write,
-    ids: &[u8],
-    fault: Option<Fault>,
-    goal_packets: &AtomicU32,
-) -> Vec<Sent> {
-    let mut tables: Vec<[u8; 50]> = ids.iter().map(|&id| factory_table(id)).collect();
-    let index = |id: u8| ids.iter().position(|&x| x == id);
+/// The servos' side of the bus: `servo_bus`'s virtual AX-12As answer each instruction
+/// packet from `link`, in time with the wall clock, and every packet is recorded, until
+/// the firmware hangs up, with the `fault` if any.
+fn serve(mut link: impl Read + Write, ids: &[u8], fault: Option<Fault>) -> Vec<Sent> {
+    let mut vb: VirtualBus<LinearPlant<BIOLOID_JOINTS>, BIOLOID_JOINTS> =
+        VirtualBus::new(ids, LinearPlant::default()).expect("19 servo IDs");
+    let start = std::time::Instant::now();
     let mut sent = Vec::new();
-    let mut rx = Vec::new();
+    let mut goal_packets = 0usize;
+    // Whole packets, split out to record them: FF FF ID LEN INSTR PARAMS… CHK.
+    let mut rx: Vec<u8> = Vec::new();
     let mut buf = [0u8; 256];
+    let mut out = [0u8; 512];
     loop {
         let n = match link.read(&mut buf) {
             Ok(0) | Err(_) => return sent,
             Ok(n) => n,
         };
         rx.extend_from_slice(&buf[..n]);
-        // Whole packets: FF FF ID LEN INSTR PARAMS… CHK, LEN = params + 2.
         loop {
             while rx.len() >= 2 && rx[..2] != [0xFF, 0xFF] {
                 rx.remove(0);
@@ -122,85 +122,26 @@ fn serve(
                 break;
             }
             let packet: Vec<u8> = rx.drain(..4 + usize::from(rx[3])).collect();
-            let (id, instr, params) = (packet[2], packet[4], &packet[5..packet.len() - 1]);
-            assert_eq!(
-                checksum(&packet[2..packet.len() - 1]),
-                packet[packet.len() - 1],
-                "bad checksum from the firmware: {packet:02x?}"
-            );
             // The fault of this servo, once its time has come.
-            let fault = fault
-                .filter(|f| f.id == id && goal_packets.load(Ordering::Relaxed) as usize >= f.after)
-                .map(|f| f.kind);
-            if let (Some(FaultKind::Hot), Some(k)) = (fault, index(id)) {
-                tables[k][43] = 66; // Present Temperature
+            if let Some(f) = fault.filter(|f| goal_packets >= f.after) {
+                if let Some(servo) = vb.servo_mut(f.id) {
+                    f.kind.apply(servo);
+                }
             }
-            let mut reply: Option<Vec<u8>> = None;
-            match instr {
-                PING => reply = Some(vec![]),
-                READ => {
-                    let (a, c) = (usize::from(params[0]), usize::from(params[1]));
-                    if let Some(k) = index(id) {
-                        reply = Some(tables[k][a..a + c].to_vec());
-                    }
-                }
-                WRITE => {
-                    let a = usize::from(params[0]);
-                    let data = &params[1..];
-                    if a == usize::from(TORQUE_ENABLE) {
-                        sent.push(Sent::Torque {
-                            id,
-                            on: data[0] != 0,
-                        });
-                    }
-                    let targets: Vec<usize> = if id == BROADCAST {
-                        (0..ids.len()).collect()
-                    } else {
-                        index(id).into_iter().collect()
-                    };
-                    for k in targets {
-                        tables[k][a..a + data.len()].copy_from_slice(data);
-                    }
-                    if id != BROADCAST {
-                        reply = Some(vec![]);
-                    }
-                }
-                SYNC_WRITE => {
-                    let (a, len) = (params[0], usize::from(params[1]));
-                    let mut values = vec![0u16; ids.len()];
-                    for block in params[2..].chunks(len + 1) {
-                        if let Some(k) = index(block[0]) {
-                            let d = &block[1..];
-                            tables[k][usize::from(a)..usize::from(a) + len].copy_from_slice(d);
-                            values[k] = u16::from_le_bytes([d[0], d[1]]);
-                            // The plant: a servo with torque on is where it is told.
-                            if a == GOAL_POSITION && tables[k][24] != 0 {
-                                tables[k][36] = d[0];
-                                tables[k][37] = d[1];
-                            }
-                        }
-                    }
-                    match a {
-                        GOAL_POSITION => {
-                            goal_packets.fetch_add(1, Ordering::Relaxed);
-                            sent.push(Sent::Goals(values));
-                        }
-                        MOVING_SPEED => sent.push(Sent::Speeds(values)),
-                        _ => {}
-                    }
-                }
-                _ => {}
+            let micros = u64::try_from(start.elapsed().as_micros()).unwrap_or(u64::MAX);
+            vb.advance_to(Instant::from_micros(micros));
+            let record = recorded(&packet, ids);
+            if matches!(record, Some(Sent::Goals(_))) {
+                goal_packets += 1;
             }
-            if let (Some(params), true) = (reply, id != BROADCAST && index(id).is_some()) {
-                let error = if matches!(fault, Some(FaultKind::Overload)) {
-                    OVERLOAD
-                } else {
-                    0
-                };
-                let mut status = vec![0xFF, 0xFF, id, params.len() as u8 + 2, error];
-                status.extend_from_slice(&params);
-                status.push(checksum(&status[2..]));
-                if link.write_all(&status).is_err() {
+            sent.extend(record);
+            vb.receive(&packet);
+            loop {
+                let m = vb.transmit(&mut out);
+                if m == 0 {
+                    break;
+                }
+                if link.write_all(&out[..m]).is_err() {
                     return sent;
                 }
             }
@@ -285,7 +226,7 @@ fn run_in_qemu(elf: &Path, fault: Option<Fault>, name: &str) -> (Output, Vec<Sen
     let ids: Vec<u8> = BIOLOID_19.joints.iter().map(|j| j.servo_id).collect();
     let peer = thread::spawn(move || {
         let (link, _) = listener.accept().expect("QEMU connects to the UART socket");
-        serve(link, &ids, fault, &AtomicU32::new(0))
+        serve(link, &ids, fault)
     });
     let out = run_with_timeout(
         Command::new("qemu-system-arm")
@@ -438,8 +379,7 @@ fn a_servo_hotter_than_the_profile_mid_gait_holds_then_torques_off() {
     stops_safely_on(FaultKind::Hot, "OutOfRange", "hot");
 }
 
-/// A number field of a one-line JSON object, without a JSON parser (the integration
-/// tests depend only on `controller`).
+/// A number field of a one-line JSON object, without a JSON parser.
 fn json_number(line: &str, key: &str) -> Option<f64> {
     let at = line.find(&format!("\"{key}\":"))? + key.len() + 3;
     let rest = &line[at..];
