@@ -71,6 +71,8 @@ if [ "$quick" = 0 ]; then
         cargo build -p controller --no-default-features --target "$target" --locked
         cargo build -p controller --no-default-features --features micromath --target "$target" --locked
         cargo build -p servo-bus --no-default-features --target "$target" --locked
+        # The supervisor: the start-up, gait and safe-stop sequence the firmware runs.
+        cargo build -p supervisor --no-default-features --target "$target" --locked
     done
 
     step "fuzz target builds (servo-bus/fuzz, its own workspace; running it needs nightly, see servo-bus/README.md)"
