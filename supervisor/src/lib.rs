@@ -1,11 +1,11 @@
 //! The one sequence that walks a robot of AX-12As from a genome, on a PC (the `play`
 //! crate) and on a microcontroller (`firmware/walker`):
 //!
-//! 1. **Check** every servo of the layout ([`startup::check_all`]: PING, model,
+//! 1. **Check** every servo of the layout ([`servo_bus::startup::check_all`]: PING, model,
 //!    voltage, temperature, angle limits); nothing is written until all pass.
-//! 2. **Configure** each from the [`Profile`] ([`startup::configure_all`]).
+//! 2. **Configure** each from the [`Profile`] ([`servo_bus::startup::configure_all`]).
 //! 3. **Hold, torque on:** Moving Speed slow, each goal where the servo stands,
-//!    then torque on ([`startup::hold_and_torque_on`]).
+//!    then torque on ([`servo_bus::startup::hold_and_torque_on`]).
 //! 4. **Ramp** the goals from that pose to the controller's step 0 at the
 //!    profile's ramp speed, then hold step 0 for [`Settings::settle_s`].
 //! 5. **Run:** at the first gait slot the profile's Moving Speed, then step 0;
