@@ -10,19 +10,14 @@ use std::convert::Infallible;
 use std::sync::atomic::AtomicBool;
 
 use controller::{BIOLOID_19, BioloidController, Genome, GenomeFile, GenomeFileError};
-use servo_bus::{Id, StatusError, registers};
+use servo_bus::{Id, StatusError};
 use supervisor::{Error, Monitoring, Settings, Spin, StopReason};
+use test_support::wire::{BROADCAST, Sent, assert_safe_stop, gait, record_all, torque_offs_after};
 
 mod common;
-use common::{Fault, Rig, all_ids, expected_ticks, golden, packets, rig};
+use common::{Fault, Rig, all_ids, expected_ticks, golden, rig};
 
 type Report = supervisor::Report<19>;
-
-const MOVING_SPEED: u8 = registers::MOVING_SPEED.address;
-const GOAL_POSITION: u8 = registers::GOAL_POSITION.address;
-const TORQUE_ENABLE: u8 = registers::TORQUE_ENABLE.address;
-const WRITE: u8 = 0x03;
-const BROADCAST: u8 = 0xFE;
 
 /// `walker::settings(Some(120))` (firmware/walker/src/lib.rs), restated: the
 /// supervisor's defaults with a read after each write, as the lm3s6965 board runs.
@@ -34,35 +29,8 @@ fn firmware_settings() -> Settings {
     }
 }
 
-/// One packet the test cares about, as the QEMU test's peer records it.
-#[derive(Clone, Debug, PartialEq)]
-enum Sent {
-    /// SYNC_WRITE Moving Speed.
-    Speeds,
-    /// SYNC_WRITE Goal Position, 19 ticks in layout order.
-    Goals(Vec<u16>),
-    /// WRITE Torque Enable.
-    Torque { id: u8, on: bool },
-}
-
 fn sent(rig: &Rig) -> Vec<Sent> {
-    packets(&rig.written.borrow())
-        .into_iter()
-        .filter_map(|(code, bytes, sync)| match sync {
-            Some((MOVING_SPEED, _, _)) => Some(Sent::Speeds),
-            Some((GOAL_POSITION, _, blocks)) => Some(Sent::Goals(
-                blocks
-                    .chunks(3)
-                    .map(|b| u16::from_le_bytes([b[1], b[2]]))
-                    .collect(),
-            )),
-            None if code == WRITE && bytes[5] == TORQUE_ENABLE => Some(Sent::Torque {
-                id: bytes[2],
-                on: bytes[6] != 0,
-            }),
-            _ => None,
-        })
-        .collect()
+    record_all(&rig.written.borrow(), &all_ids())
 }
 
 /// The firmware's embedded genome: the golden genome's binary file.
@@ -80,34 +48,6 @@ fn walk(rig: &mut Rig, genome: &[u8]) -> Result<Report, Error<Infallible>> {
         &AtomicBool::new(false),
         &mut |_| {},
     )
-}
-
-/// The gait's goal packets: those after the Moving Speed write that ends the ramp.
-fn gait(sent: &[Sent]) -> Vec<Vec<u16>> {
-    let speeds: Vec<usize> = sent
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| **s == Sent::Speeds)
-        .map(|(i, _)| i)
-        .collect();
-    assert_eq!(speeds.len(), 2, "ramp and gait speeds");
-    sent[speeds[1]..]
-        .iter()
-        .filter_map(|s| match s {
-            Sent::Goals(g) => Some(g.clone()),
-            _ => None,
-        })
-        .collect()
-}
-
-fn torque_offs_after(sent: &[Sent], i: usize) -> Vec<u8> {
-    sent[i..]
-        .iter()
-        .filter_map(|s| match s {
-            Sent::Torque { id, on: false } => Some(*id),
-            _ => None,
-        })
-        .collect()
 }
 
 fn ticks(targets: &[f32; 19]) -> Vec<u16> {
@@ -188,29 +128,7 @@ fn stops_safely_on(fault: Fault, matches: impl Fn(&StopReason) -> bool) {
     rig.bus.transport_mut().after_goals = Some((30, 5, fault));
     let report = walk(&mut rig, &embedded()).unwrap();
     assert!(matches(&report.reason), "{:?}", report.reason);
-    let sent = sent(&rig);
-    let goals: Vec<usize> = sent
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| matches!(s, Sent::Goals(_)))
-        .map(|(i, _)| i)
-        .collect();
-    assert!(
-        goals.len() <= 30 + 19 + 1,
-        "the gait went on: {} goal packets",
-        goals.len()
-    );
-    let (hold, before) = (goals[goals.len() - 1], goals[goals.len() - 2]);
-    assert_eq!(
-        sent[hold], sent[before],
-        "the safe stop holds the last goals"
-    );
-    let offs = torque_offs_after(&sent, hold);
-    assert_eq!(
-        offs.first(),
-        Some(&BROADCAST),
-        "no torque off after the hold"
-    );
+    assert_safe_stop(&sent(&rig), 30 + 19 + 1);
     assert!(
         rig.bus
             .transport()

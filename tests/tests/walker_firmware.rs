@@ -16,14 +16,10 @@ use std::thread;
 use std::time::Duration;
 
 use controller::{BIOLOID_19, BIOLOID_JOINTS, BioloidController, Genome, Joint};
-use servo_bus::decoder::Decoder;
-use servo_bus::instruction::{Instruction, InstructionRepr};
 use servo_bus::virtual_bus::{ControlTable, LinearPlant, VirtualBus};
 use servo_bus::{Instant, StatusError, registers};
+use test_support::wire::{BROADCAST, Sent, assert_safe_stop, gait, recorded, torque_offs_after};
 use test_support::{run_with_timeout, workspace_root};
-
-const WRITE: u8 = 0x03;
-const BROADCAST: u8 = 0xFE;
 
 /// A servo that goes wrong mid-gait: from the `after`th goal packet on (the ramp's
 /// included), servo `id` ...
@@ -49,49 +45,6 @@ impl FaultKind {
             FaultKind::Overload => servo.set_hardware_error(StatusError::OVERLOAD),
             FaultKind::Hot => servo.set(&registers::PRESENT_TEMPERATURE, 66),
         }
-    }
-}
-
-/// One packet the firmware sent that this test cares about.
-#[derive(Clone, Debug, PartialEq)]
-enum Sent {
-    /// SYNC_WRITE Moving Speed, in layout order.
-    Speeds(Vec<u16>),
-    /// SYNC_WRITE Goal Position, in layout order.
-    Goals(Vec<u16>),
-    /// WRITE Torque Enable.
-    Torque { id: u8, on: bool },
-}
-
-/// What an instruction packet was, if it is one this test records.
-fn recorded(bytes: &[u8], ids: &[u8]) -> Option<Sent> {
-    let mut d = Decoder::new();
-    let p = match d.feed(bytes).1 {
-        Some(Ok(p)) => p,
-        Some(Err(e)) => panic!("bad packet from the firmware ({e:?}): {bytes:02x?}"),
-        None => return None,
-    };
-    match InstructionRepr::parse(&p).ok()?.instruction {
-        Instruction::SyncWrite(s) => {
-            let mut values = vec![0u16; ids.len()];
-            for block in s.blocks().chunks(usize::from(s.data_len()) + 1) {
-                if let Some(k) = ids.iter().position(|&id| id == block[0]) {
-                    values[k] = u16::from_le_bytes([block[1], block[2]]);
-                }
-            }
-            match s.address() {
-                a if a == registers::GOAL_POSITION.address => Some(Sent::Goals(values)),
-                a if a == registers::MOVING_SPEED.address => Some(Sent::Speeds(values)),
-                _ => None,
-            }
-        }
-        _ if p.code() == WRITE && bytes[5] == registers::TORQUE_ENABLE.address => {
-            Some(Sent::Torque {
-                id: bytes[2],
-                on: bytes[6] != 0,
-            })
-        }
-        _ => None,
     }
 }
 
@@ -252,34 +205,6 @@ fn golden_genome() -> Genome {
     Genome::from_json(&json).expect("golden genome parses")
 }
 
-/// The gait's goal packets: those after the Moving Speed write that ends the ramp.
-fn gait(sent: &[Sent]) -> Vec<Vec<u16>> {
-    let speed_writes: Vec<usize> = sent
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| matches!(s, Sent::Speeds(_)))
-        .map(|(i, _)| i)
-        .collect();
-    assert!(speed_writes.len() >= 2, "no ramp and gait speeds: {sent:?}");
-    sent[speed_writes[1]..]
-        .iter()
-        .filter_map(|s| match s {
-            Sent::Goals(g) => Some(g.clone()),
-            _ => None,
-        })
-        .collect()
-}
-
-fn torque_offs_after(sent: &[Sent], i: usize) -> Vec<u8> {
-    sent[i..]
-        .iter()
-        .filter_map(|s| match s {
-            Sent::Torque { id, on: false } => Some(*id),
-            _ => None,
-        })
-        .collect()
-}
-
 #[test]
 fn goals_on_the_wire_from_qemu_are_the_hosts_bit_for_bit() {
     let elf = build_firmware(&[]);
@@ -345,28 +270,7 @@ fn stops_safely_on(kind: FaultKind, reason: &str, name: &str) {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}");
     assert!(stdout.contains(reason), "{stdout}");
-    let goals: Vec<usize> = sent
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| matches!(s, Sent::Goals(_)))
-        .map(|(i, _)| i)
-        .collect();
-    assert!(
-        goals.len() <= 30 + 19 + 1,
-        "the gait went on: {} goal packets",
-        goals.len()
-    );
-    let (hold, before) = (goals[goals.len() - 1], goals[goals.len() - 2]);
-    assert_eq!(
-        sent[hold], sent[before],
-        "the safe stop does not hold the last goals"
-    );
-    let offs = torque_offs_after(&sent, hold);
-    assert_eq!(
-        offs.first(),
-        Some(&BROADCAST),
-        "no torque off after the hold"
-    );
+    assert_safe_stop(&sent, 30 + 19 + 1);
 }
 
 #[test]
