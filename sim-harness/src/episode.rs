@@ -9,7 +9,7 @@ use rand_core::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use crate::model::RobotModel;
-use crate::record::{Frame, Recording};
+use crate::record::{Frame, PushEvent, Recording};
 use crate::servo::Ax12Params;
 use crate::world::{RoughFloor, SimConfig, World, WorldError};
 
@@ -347,7 +347,10 @@ pub fn run_episode_recorded(
     e.record_every(record_every_s);
     e.run_to_end();
     let m = e.metrics();
-    Ok((m, e.take_recording().unwrap_or_default()))
+    let mut rec = e.take_recording().unwrap_or_default();
+    rec.end_s = Some(e.world().time_s());
+    rec.metrics = Some(m.clone());
+    Ok((m, rec))
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -494,8 +497,25 @@ impl Episode {
                 [p[0], p[1], p[2], q[0], q[1], q[2], q[3]]
             })
             .collect();
+        let world = &self.world;
+        let n = world.num_servos();
+        let goal = (0..n)
+            .map(|k| world.servo(k).map_or(0.0, |s| s.registers.goal_rad()))
+            .collect();
+        let present = (0..n).map(|k| world.joint_state(k).0).collect();
+        let motor = (0..n)
+            .map(|k| world.gear(k).map_or(0.0, |g| g.motor_rad))
+            .collect();
+        let contacts = world.floor_contacts();
         if let Some((_, r)) = self.recording.as_mut() {
-            r.frames.push(Frame { t_s: t, poses });
+            r.frames.push(Frame {
+                t_s: t,
+                poses,
+                goal,
+                present,
+                motor,
+                contacts,
+            });
         }
     }
 
@@ -521,6 +541,18 @@ impl Episode {
         // Pushes (only during the run).
         if self.phase == Phase::Run {
             self.pushes.apply(&mut self.world, self.odometry.torso);
+            if let (Some((_, r)), Some((force, steps))) = (
+                self.recording.as_mut(),
+                self.pushes.started_at(self.world.steps()),
+            ) {
+                let dt = f64::from(self.world.dt_s());
+                r.pushes.push(PushEvent {
+                    t_s: self.world.time_s(),
+                    duration_s: steps as f64 * dt,
+                    link: self.odometry.torso,
+                    force_n: force,
+                });
+            }
         }
         let tw = self.profile.map(|_| Instant::now());
         self.world.step();
@@ -555,6 +587,9 @@ impl Episode {
 
     fn start_run(&mut self) {
         self.odometry.start(&self.world);
+        if let Some((_, r)) = self.recording.as_mut() {
+            r.run_start_s = Some(self.world.time_s());
+        }
         self.phase = Phase::Run;
         self.run_step = 0;
         self.next_net_update = 0;
@@ -685,6 +720,7 @@ pub(crate) struct Pushes {
     next_step: u64,
     until_step: u64,
     force: [f32; 3],
+    started_step: Option<u64>,
 }
 
 impl Pushes {
@@ -699,7 +735,14 @@ impl Pushes {
             next_step: start_step + first,
             until_step: 0,
             force: [0.0; 3],
+            started_step: None,
         }
+    }
+
+    /// The push that started at `step`, if one did: its force (N, world frame) and its
+    /// duration in steps. For recordings.
+    pub(crate) fn started_at(&self, step: u64) -> Option<([f32; 3], u64)> {
+        (self.started_step == Some(step)).then(|| (self.force, self.until_step - step))
     }
 
     /// Starts, continues or ends a push before the world's next step.
@@ -712,6 +755,7 @@ impl Pushes {
             self.force = [mag * ang.cos(), mag * ang.sin(), 0.0];
             self.until_step =
                 step + ((f64::from(self.noise.push_duration_s) / self.dt).round() as u64).max(1);
+            self.started_step = Some(step);
             self.next_step = self.until_step
                 + next_push(&mut self.rng, self.noise.push_mean_interval_s, self.dt, 0);
         }

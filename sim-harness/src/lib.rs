@@ -10,6 +10,7 @@ pub mod record;
 pub mod rig;
 pub mod serve;
 pub mod servo;
+pub mod view;
 pub mod world;
 
 pub use episode::{

@@ -48,6 +48,18 @@ enum Command {
     Validate(ValidateArgs),
     /// Draw side and front views of a recording at regular times (like the paper's Fig. 6).
     Filmstrip(FilmstripArgs),
+    /// Write a recording as one self-contained HTML page: a 3D replay in the browser.
+    ///
+    /// The page needs no network: open it from file:// in Chromium or Firefox. It shows the
+    /// robot's boxes, the floor with a 10 cm grid and the path's edges, foot contacts,
+    /// pushes, the torso's trace, readouts and a plot of one joint's goal, present (output)
+    /// and motor-side angle. --compare draws a second recording as a ghost.
+    ///
+    /// Example:
+    ///   sim-harness run --genome best.json --seconds 120 --noise paper --record walk.json
+    ///   sim-harness view --record walk.json --out walk.html
+    #[command(verbatim_doc_comment)]
+    View(ViewArgs),
     /// Time full episodes (with backlash) on one thread and say where the time goes.
     Bench(BenchArgs),
     /// Put the robot behind a virtual AX-12 bus on a pseudo-terminal, for `servo-bus play`.
@@ -291,6 +303,19 @@ struct FilmstripArgs {
 }
 
 #[derive(Args, Debug)]
+struct ViewArgs {
+    /// A recording written by `run --record`.
+    #[arg(long, value_name = "FILE")]
+    record: PathBuf,
+    /// A second recording, drawn as a ghost (e.g. the same genome with more backlash).
+    #[arg(long, value_name = "FILE")]
+    compare: Option<PathBuf>,
+    /// Output HTML.
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+}
+
+#[derive(Args, Debug)]
 struct BenchArgs {
     /// Episodes to time.
     #[arg(long, default_value_t = 3)]
@@ -314,6 +339,7 @@ fn main() -> ExitCode {
         Command::Run(a) => cmd_run(a),
         Command::Validate(a) => cmd_validate(a),
         Command::Filmstrip(a) => cmd_filmstrip(a),
+        Command::View(a) => cmd_view(a),
         Command::Bench(a) => cmd_bench(a),
         Command::Serve(a) => cmd_serve(a),
     };
@@ -464,6 +490,36 @@ fn cmd_filmstrip(a: FilmstripArgs) -> Result<ExitCode> {
     filmstrip::draw(&rec, &tmp, a.frames)?;
     std::fs::rename(&tmp, &a.out)
         .with_context(|| format!("cannot rename to {}", a.out.display()))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn read_recording(path: &Path) -> Result<Recording> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read recording {}", path.display()))?;
+    Recording::from_json(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}
+
+fn cmd_view(a: ViewArgs) -> Result<ExitCode> {
+    use sim_harness::view::{Track, page};
+    let main = read_recording(&a.record)?;
+    let ghost = a.compare.as_deref().map(read_recording).transpose()?;
+    let name = |p: &Path| {
+        p.file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+    };
+    let (main_name, ghost_name) = (name(&a.record), a.compare.as_deref().map(name));
+    let mut tracks = vec![Track {
+        name: &main_name,
+        recording: &main,
+    }];
+    if let (Some(r), Some(n)) = (&ghost, &ghost_name) {
+        tracks.push(Track {
+            name: n,
+            recording: r,
+        });
+    }
+    let html = page(&tracks).map_err(|e| anyhow::anyhow!("{e}"))?;
+    write_atomic(&a.out, html.as_bytes())?;
     Ok(ExitCode::SUCCESS)
 }
 

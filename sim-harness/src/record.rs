@@ -1,21 +1,35 @@
-//! Recordings of body poses over time (`sim-harness run --record FILE`), as JSON.
+//! Recordings of an episode over time (`sim-harness run --record FILE`), as JSON: the link
+//! poses for `filmstrip` and `view`, and since version 2 what the viewer shows besides.
 //!
 //! ```json
 //! {
-//!   "format": "sim-harness-record", "version": 1, "every_s": 0.1,
+//!   "format": "sim-harness-record", "version": 2, "every_s": 0.05,
 //!   "links": [{"name": "torso", "boxes": [{"centre": [0, 0, 0.01], "half_extents": [0.035, 0.05, 0.06]}]}, "..."],
-//!   "frames": [{"t_s": 0.0, "poses": [[x, y, z, qx, qy, qz, qw], "... one per link"]}, "..."]
+//!   "joints": ["id1_r_shoulder_pitch", "... one per servo, servo ID order"],
+//!   "frames": [{"t_s": 0.0, "poses": [[x, y, z, qx, qy, qz, qw], "... one per link"],
+//!               "goal": ["... rad, one per joint"], "present": ["..."], "motor": ["..."],
+//!               "contacts": ["... indices of the links touching the floor"]}, "..."],
+//!   "pushes": [{"t_s": 3.2, "duration_s": 0.1, "link": 0, "force_n": [0.3, -1.1, 0.0]}],
+//!   "run_start_s": 1.0, "end_s": 21.0, "metrics": {"...": "the episode's Metrics"}
 //! }
 //! ```
 //! Positions are metres in the world frame (z up, walking direction +x); the quaternion
-//! turns the link frame into the world frame.
+//! turns the link frame into the world frame. Per joint, `goal` is the servo's Goal
+//! Position (rad, quantised as the register is), `present` the output (link) angle, which
+//! the servo's sensor reads, and `motor` the motor side of the gear referred to the output:
+//! the two differ by up to half the backlash either way.
+//!
+//! Version 1 files (poses only) still load: the version 2 fields are empty.
 
 use serde::{Deserialize, Serialize};
 
+use crate::episode::Metrics;
 use crate::model::RobotModel;
 
 /// The `format` tag of a recording.
 pub const FORMAT: &str = "sim-harness-record";
+/// The version this build writes; it reads 1 to this.
+pub const VERSION: u32 = 2;
 
 /// A collision box of a link, in the link frame.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -36,12 +50,37 @@ pub struct LinkInfo {
 }
 
 /// The poses of all links at one time.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Frame {
     /// Simulated time since the reset, s.
     pub t_s: f64,
     /// Per link: `[x, y, z, qx, qy, qz, qw]`.
     pub poses: Vec<[f32; 7]>,
+    /// Per joint: the Goal Position, rad (version 2; empty in version 1).
+    #[serde(default)]
+    pub goal: Vec<f32>,
+    /// Per joint: the output (link) angle, rad (version 2).
+    #[serde(default)]
+    pub present: Vec<f32>,
+    /// Per joint: the motor side of the gear referred to the output, rad (version 2).
+    #[serde(default)]
+    pub motor: Vec<f32>,
+    /// The links touching the floor, by index, ascending (version 2).
+    #[serde(default)]
+    pub contacts: Vec<usize>,
+}
+
+/// A push on the robot (the episode's noise).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PushEvent {
+    /// Start, s since the reset.
+    pub t_s: f64,
+    /// How long it acts, s.
+    pub duration_s: f64,
+    /// The link pushed, at its centre of mass.
+    pub link: usize,
+    /// The force, N, world frame.
+    pub force_n: [f32; 3],
 }
 
 /// A recording: links and frames.
@@ -49,24 +88,44 @@ pub struct Frame {
 pub struct Recording {
     /// Always [`FORMAT`].
     pub format: String,
-    /// Format version, 1.
+    /// Format version, 1 or 2 ([`VERSION`]).
     pub version: u32,
     /// Time between frames, s.
     pub every_s: f64,
     /// The links, in pose order.
     pub links: Vec<LinkInfo>,
+    /// The servo joint names, servo ID order (version 2; empty in version 1).
+    #[serde(default)]
+    pub joints: Vec<String>,
     /// The frames, in time order.
     pub frames: Vec<Frame>,
+    /// The pushes, in time order (version 2).
+    #[serde(default)]
+    pub pushes: Vec<PushEvent>,
+    /// When the controller run began (the end of the settle phase), s (version 2).
+    #[serde(default)]
+    pub run_start_s: Option<f64>,
+    /// When the episode ended (time up or abort), s (version 2).
+    #[serde(default)]
+    pub end_s: Option<f64>,
+    /// The episode's metrics: the abort reason, distance, ... (version 2).
+    #[serde(default)]
+    pub metrics: Option<Metrics>,
 }
 
 impl Default for Recording {
     fn default() -> Self {
         Recording {
             format: FORMAT.into(),
-            version: 1,
+            version: VERSION,
             every_s: 0.0,
             links: Vec::new(),
+            joints: Vec::new(),
             frames: Vec::new(),
+            pushes: Vec::new(),
+            run_start_s: None,
+            end_s: None,
+            metrics: None,
         }
     }
 }
@@ -78,7 +137,8 @@ pub enum RecordError {
     Syntax(serde_json::Error),
     /// The `format` tag or version is not this one.
     WrongFormat(String),
-    /// A frame has a different number of poses than there are links, or non-finite values.
+    /// A frame has a different number of poses than there are links (or of joint angles
+    /// than joints, or a contact with no such link), or non-finite values.
     Inconsistent(usize),
 }
 
@@ -87,7 +147,7 @@ impl core::fmt::Display for RecordError {
         match self {
             RecordError::Syntax(e) => write!(f, "not a recording: {e}"),
             RecordError::WrongFormat(s) => {
-                write!(f, "not a {FORMAT} version 1 file (format {s:?})")
+                write!(f, "not a {FORMAT} file of version 1 to {VERSION} ({s})")
             }
             RecordError::Inconsistent(i) => {
                 write!(f, "frame {i} does not match the link list or is not finite")
@@ -127,6 +187,7 @@ impl Recording {
         Recording {
             every_s,
             links,
+            joints: model.servos().iter().map(|s| s.name.clone()).collect(),
             ..Recording::default()
         }
     }
@@ -140,12 +201,24 @@ impl Recording {
     /// Reads and checks a recording.
     pub fn from_json(text: &str) -> Result<Recording, RecordError> {
         let r: Recording = serde_json::from_str(text).map_err(RecordError::Syntax)?;
-        if r.format != FORMAT || r.version != 1 {
-            return Err(RecordError::WrongFormat(r.format));
+        if r.format != FORMAT || !(1..=VERSION).contains(&r.version) {
+            return Err(RecordError::WrongFormat(format!(
+                "format {:?}, version {}",
+                r.format, r.version
+            )));
         }
+        let joints = r.joints.len();
         for (i, f) in r.frames.iter().enumerate() {
-            let finite = f.t_s.is_finite() && f.poses.iter().flatten().all(|x| x.is_finite());
-            if f.poses.len() != r.links.len() || !finite {
+            let finite = f.t_s.is_finite()
+                && f.poses.iter().flatten().all(|x| x.is_finite())
+                && [&f.goal, &f.present, &f.motor]
+                    .iter()
+                    .all(|v| v.iter().all(|x| x.is_finite()));
+            let angles = [&f.goal, &f.present, &f.motor]
+                .iter()
+                .all(|v| v.is_empty() || v.len() == joints);
+            let contacts = f.contacts.iter().all(|&l| l < r.links.len());
+            if f.poses.len() != r.links.len() || !finite || !angles || !contacts {
                 return Err(RecordError::Inconsistent(i));
             }
         }

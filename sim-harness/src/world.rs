@@ -666,6 +666,34 @@ impl World {
         self.rapier_s
     }
 
+    /// The links touching the floor after the last step (an active contact between one of
+    /// their colliders and the floor's), in link order; for the viewer's foot contacts.
+    pub fn floor_contacts(&self) -> Vec<usize> {
+        let link_of = |c: ColliderHandle| {
+            let parent = self.colliders.get(c)?.parent()?;
+            self.links.iter().position(|h| *h == parent)
+        };
+        // The floor is the only collider without a parent body.
+        let is_floor = |c: ColliderHandle| {
+            self.colliders
+                .get(c)
+                .is_some_and(|col| col.parent().is_none())
+        };
+        let mut out: Vec<usize> = self
+            .narrow_phase
+            .contact_pairs()
+            .filter(|p| p.has_any_active_contact())
+            .filter_map(|p| match (is_floor(p.collider1), is_floor(p.collider2)) {
+                (true, false) => link_of(p.collider2),
+                (false, true) => link_of(p.collider1),
+                _ => None,
+            })
+            .collect();
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+
     /// How many times a gear re-engaged after crossing its dead band.
     pub fn engagements(&self) -> u64 {
         self.engagements
