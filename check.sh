@@ -38,6 +38,17 @@ fi
 # OpenMPI refuses to run as root without these; CI runs as root on 2 cores.
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_base_oversubscribe=1
 
+# The viewer's browser test (sim-harness/tests/view_browser.rs): headless Chromium, with
+# WebGL through its bundled SwiftShader, and a font for the page's text. Under CI the test
+# fails without chromium rather than skipping.
+browser_pkgs=(chromium fonts-dejavu-core)
+if ! dpkg -s "${browser_pkgs[@]}" >/dev/null 2>&1; then
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq
+    apt-get install -y -qq "${browser_pkgs[@]}" >/dev/null
+fi
+chromium --version 2>/dev/null | head -n 1
+
 step "cargo fmt --check"
 cargo fmt --all --check
 for fw in "${firmware[@]}"; do
