@@ -6,6 +6,7 @@ pub mod episode;
 pub mod filmstrip;
 pub mod gaits;
 pub mod model;
+pub mod oscillator_plot;
 pub mod record;
 pub mod rig;
 pub mod serve;

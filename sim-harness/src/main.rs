@@ -60,6 +60,14 @@ enum Command {
     ///   sim-harness view --record walk.json --out walk.html
     #[command(verbatim_doc_comment)]
     View(ViewArgs),
+    /// The paper's Fig. 4 for a genome: the oscillator's (a1, a2) orbit and its outputs over
+    /// the net updates from a = (0.01, 0), computed by the `controller` crate, as a PNG.
+    ///
+    /// Examples:
+    ///   sim-harness plot-oscillator --genome best.json --out fig4.png
+    ///   sim-harness plot-oscillator --weights 1.17,0.61,-0.47,0.83 --out fig4-paper.png
+    #[command(verbatim_doc_comment)]
+    PlotOscillator(PlotOscillatorArgs),
     /// Time full episodes (with backlash) on one thread and say where the time goes.
     Bench(BenchArgs),
     /// Put the robot behind a virtual AX-12 bus on a pseudo-terminal, for `servo-bus play`.
@@ -316,6 +324,24 @@ struct ViewArgs {
 }
 
 #[derive(Args, Debug)]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["genome", "weights"])))]
+struct PlotOscillatorArgs {
+    /// Genome file, binary or JSON: its oscillator, and a panel of its ten output neurons.
+    #[arg(long, value_name = "FILE")]
+    genome: Option<PathBuf>,
+    /// The oscillator weights alone, `w11,w12,w21,w22` (the paper's Fig. 4:
+    /// 1.17,0.61,-0.47,0.83).
+    #[arg(long, value_name = "W11,W12,W21,W22", allow_hyphen_values = true)]
+    weights: Option<String>,
+    /// Net updates to draw (the paper shows the first 100).
+    #[arg(long, value_name = "N", default_value_t = 100)]
+    steps: usize,
+    /// Output PNG.
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+}
+
+#[derive(Args, Debug)]
 struct BenchArgs {
     /// Episodes to time.
     #[arg(long, default_value_t = 3)]
@@ -340,6 +366,7 @@ fn main() -> ExitCode {
         Command::Validate(a) => cmd_validate(a),
         Command::Filmstrip(a) => cmd_filmstrip(a),
         Command::View(a) => cmd_view(a),
+        Command::PlotOscillator(a) => cmd_plot_oscillator(a),
         Command::Bench(a) => cmd_bench(a),
         Command::Serve(a) => cmd_serve(a),
     };
@@ -520,6 +547,43 @@ fn cmd_view(a: ViewArgs) -> Result<ExitCode> {
     }
     let html = page(&tracks).map_err(|e| anyhow::anyhow!("{e}"))?;
     write_atomic(&a.out, html.as_bytes())?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_plot_oscillator(a: PlotOscillatorArgs) -> Result<ExitCode> {
+    use sim_harness::oscillator_plot::{draw, weights_genome};
+    if !(1..=100_000).contains(&a.steps) {
+        bail!("--steps must be 1 to 100000");
+    }
+    let (genome, outputs, title) = match (&a.genome, &a.weights) {
+        (Some(path), _) => {
+            let bytes = std::fs::read(path)
+                .with_context(|| format!("cannot read genome file {}", path.display()))?;
+            let g = Genome::from_file_bytes(&bytes)
+                .map_err(|e| anyhow::anyhow!("{}: not a genome file: {e}", path.display()))?;
+            let name = path
+                .file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+            (g, true, name)
+        }
+        (None, Some(text)) => {
+            let w: Vec<f32> = text
+                .split(',')
+                .map(|v| v.trim().parse::<f32>())
+                .collect::<Result<_, _>>()
+                .with_context(|| format!("--weights {text:?}: not four numbers"))?;
+            let Ok(w) = <[f32; 4]>::try_from(w) else {
+                bail!("--weights takes four numbers, w11,w12,w21,w22");
+            };
+            let g = weights_genome(w).map_err(|e| anyhow::anyhow!("--weights: {e}"))?;
+            (g, false, "Fig. 4".to_string())
+        }
+        (None, None) => bail!("give --genome FILE or --weights W11,W12,W21,W22"),
+    };
+    let tmp = tmp_path(&a.out).with_extension("tmp.png");
+    draw(&genome, a.steps, outputs, &title, &tmp)?;
+    std::fs::rename(&tmp, &a.out)
+        .with_context(|| format!("cannot rename to {}", a.out.display()))?;
     Ok(ExitCode::SUCCESS)
 }
 

@@ -253,3 +253,61 @@ fn compliance_slope_sets_the_servos_and_serve_leaves_it_to_the_bus() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn plot_oscillator_draws_the_papers_fig4_and_refuses_three_weights() {
+    let out = tmp("fig4.png");
+    succeed(
+        bin()
+            .args([
+                "plot-oscillator",
+                "--weights",
+                "1.17,0.61,-0.47,0.83",
+                "--out",
+            ])
+            .arg(&out),
+    );
+    let png = std::fs::read(&out).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let bad = bin()
+        .args(["plot-oscillator", "--weights", "1,2,3", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("four numbers"));
+}
+
+#[test]
+fn view_writes_one_html_file_and_refuses_a_file_that_is_not_a_recording() {
+    let (rec, html) = (tmp("view.json"), tmp("view.html"));
+    succeed(
+        bin()
+            .args(["run", "--standing", "--seconds", "0.3", "--record"])
+            .arg(&rec),
+    );
+    succeed(
+        bin()
+            .arg("view")
+            .arg("--record")
+            .arg(&rec)
+            .arg("--compare")
+            .arg(&rec)
+            .arg("--out")
+            .arg(&html),
+    );
+    let page = std::fs::read_to_string(&html).unwrap();
+    let data = sim_harness::view::read_page(&page).unwrap();
+    assert_eq!(data.tracks.len(), 2);
+    std::fs::write(&rec, "{\"format\": \"something-else\"}").unwrap();
+    let bad = bin()
+        .arg("view")
+        .arg("--record")
+        .arg(&rec)
+        .arg("--out")
+        .arg(&html)
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("view.json"));
+}
