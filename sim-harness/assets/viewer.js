@@ -298,7 +298,7 @@
   // ---------- state ----------
   const st = {
     T: tMin, playing: false, speed: 1, cam: 'follow', yaw: -65 * Math.PI / 180,
-    pitch: 18 * Math.PI / 180, zoom: 1, joint: 0, showGhost: true, showTrace: true,
+    pitch: 18 * Math.PI / 180, zoom: 1, joint: 0, showGhost: true, showTrace: true, window: 6,
   };
   const CAMS = {
     side: [-Math.PI / 2, 0.10, 1.25], front: [0, 0.10, 1.25], top: [-Math.PI / 2, 1.50, 1.5],
@@ -452,8 +452,8 @@
       for (const b of bs) {
         let c = b.colour;
         if (b.touch) c = c.map((v, i) => v * 0.35 + CONTACT[i] * 0.65);
-        if (k) c = c.map((v) => v * 0.5 + 0.5);
-        drawMesh(cube, b.model, b.normal, [...c, k ? 0.33 : 1], 1);
+        if (k) c = c.map((v) => v * 0.6 + 0.3);
+        drawMesh(cube, b.model, b.normal, [...c, k ? 0.42 : 1], 1);
       }
       gl.depthMask(true);
     });
@@ -596,7 +596,7 @@
       g.fillText('This recording has no joint angles (a version 1 recording: poses only).', 12, 24);
       return;
     }
-    const j = st.joint, T = st.T, t0 = T - 4, t1 = T + 2;
+    const j = st.joint, T = st.T, t0 = T - st.window * 2 / 3, t1 = T + st.window / 3;
     const L = { l: 52, r: 12, t: 24, b: 22 };
     const series = (tr, s) => {
       const out = [];
@@ -623,9 +623,10 @@
       g.fillText(v.toFixed(stepV < 1 ? 1 : 0) + '°', L.l - 6, Y(v));
     }
     g.textAlign = 'center'; g.textBaseline = 'top';
-    for (let t = Math.ceil(t0); t <= t1; t += 1) {
+    const stepT = st.window <= 2 ? 0.25 : st.window <= 6 ? 1 : 2;
+    for (let t = Math.ceil(t0 / stepT) * stepT; t <= t1; t += stepT) {
       g.beginPath(); g.moveTo(X(t), L.t); g.lineTo(X(t), h - L.b); g.stroke();
-      if (t >= tMin - 1e-9) g.fillText(t.toFixed(0) + ' s', X(t), h - L.b + 4);
+      if (t >= tMin - 1e-9) g.fillText(t.toFixed(stepT < 1 ? 2 : 0) + ' s', X(t), h - L.b + 4);
     }
     g.save();
     g.beginPath(); g.rect(L.l, L.t, w - L.l - L.r, h - L.t - L.b); g.clip();
@@ -641,8 +642,8 @@
     };
     line(gpres, '#9aa5b1', 1.5, [5, 4], false);
     line(goal, '#1f2933', 1.5, [6, 3], true);
-    line(motor, '#f08c00', 1.5, [], false);
-    line(pres, '#2563eb', 2.2, [], false);
+    line(pres, '#2563eb', 2.4, [], false);
+    line(motor, '#f08c00', 1.6, [], false);
     g.strokeStyle = '#c81e1e'; g.lineWidth = 1.2;
     g.beginPath(); g.moveTo(X(T), L.t); g.lineTo(X(T), h - L.b); g.stroke();
     g.restore();
@@ -713,6 +714,9 @@
   $('speed').onchange = (e) => setSpeed(Number(e.target.value));
   $('camera').onchange = (e) => setCam(e.target.value);
   jsel.onchange = (e) => setJoint(Number(e.target.value));
+  const WINDOWS = [1, 2, 6, 20];
+  function setWindow(w) { st.window = w; $('window').value = String(w); redraw(); }
+  $('window').onchange = (e) => setWindow(Number(e.target.value));
   function togglePlay() {
     if (!st.playing && st.T >= tMax - 1e-6) st.T = tMin;
     st.playing = !st.playing; last = null; redraw();
@@ -731,7 +735,10 @@
     } else if (k >= '1' && k <= '5') setCam(['orbit', 'side', 'front', 'top', 'follow'][Number(k) - 1]);
     else if (k === 'j') setJoint(st.joint + 1);
     else if (k === 'k') setJoint(st.joint - 1);
-    else if (k === 'g') { st.showGhost = !st.showGhost; redraw(); }
+    else if (k === '-' || k === '=') {
+      const i = WINDOWS.indexOf(st.window) + (k === '=' ? 1 : -1);
+      setWindow(WINDOWS[Math.min(Math.max(i, 0), WINDOWS.length - 1)]);
+    } else if (k === 'g') { st.showGhost = !st.showGhost; redraw(); }
     else if (k === 't') { st.showTrace = !st.showTrace; redraw(); }
     else return;
     e.preventDefault();
@@ -776,6 +783,7 @@
     st.T = Math.min(Math.max(st.T, tMin), tMax);
   }
   if (hash.has('cam') && (hash.get('cam') in CAMS || hash.get('cam') === 'orbit')) setCam(hash.get('cam'));
+  if (hash.has('window') && WINDOWS.includes(Number(hash.get('window')))) setWindow(Number(hash.get('window')));
   if (hash.has('joint')) { const k = main.m.joints.indexOf(hash.get('joint')); if (k >= 0) setJoint(k); }
   // Plays from the start unless a time is given (then paused there) or #paused.
   st.playing = hash.has('play') || (!hash.has('t') && !hash.has('paused'));
@@ -794,6 +802,8 @@
   s.dataset.torsoEnd = `${tp[0].toFixed(4)},${tp[1].toFixed(4)},${tp[2].toFixed(4)}`;
   const r = canvas.getBoundingClientRect();
   s.dataset.view = `${Math.round(r.left)},${Math.round(r.top)},${Math.round(r.width)},${Math.round(r.height)}`;
+  // Milliseconds from the navigation's start to a drawn page (decoding, first frame).
+  s.dataset.loadMs = performance.now().toFixed(0);
   s.dataset.ready = '1';
   document.title = `so2-biped replay: frames=${main.m.frames_recorded} duration=${(main.t1 - main.t0).toFixed(3)} s`;
   requestAnimationFrame(tick);
