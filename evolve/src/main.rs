@@ -413,6 +413,18 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
         }
         validation = Some(v);
     }
+    if let (Some(g), evolve::config::ProblemKind::Walk) = (&genome, config.search.problem) {
+        // best.html (the replay of the best genome's nominal episode: the fitness episode
+        // without noise) and fig4.png (its oscillator, the paper's Fig. 4).
+        let cfg = evolve::walk::episode_config(
+            sim_harness::NoiseLevel::None,
+            config.fitness.robot(),
+            config.fitness.episode_end_s,
+        );
+        if let Err(e) = sim_harness::figures::write_run_figures(g, &cfg, &dir) {
+            eprintln!("evolve: warning: no best.html or fig4.png: {e}");
+        }
+    }
     report(args, &dir, &run, best.as_ref(), validation.as_ref(), t0)?;
     Ok(code)
 }

@@ -11,6 +11,8 @@
 //!   fitness.png      best/mean/worst fitness per generation
 //!   finalists.json   the final choice: the strongest candidates re-evaluated, at the end
 //!   validation.json  the robustness check of the best genome, at the end
+//!   best.html        the replay of the best genome's nominal episode (sim-harness view), at the end
+//!   fig4.png         the best genome's oscillator, the paper's Fig. 4, at the end
 //! ```
 //!
 //! Every file is written atomically (a temporary file in the same directory, synced,

@@ -178,6 +178,15 @@ fn kill_9_then_resume_equals_an_uninterrupted_run() {
         );
     }
     assert!(killed.join("fitness.png").exists());
+    // The replay of the best genome's nominal episode and its Fig. 4, written at the end.
+    let page = std::fs::read_to_string(killed.join("best.html")).unwrap();
+    let replay = sim_harness::view::read_page(&page).unwrap();
+    assert!(
+        replay.tracks[0].frames > 20,
+        "{} frames",
+        replay.tracks[0].frames
+    );
+    assert!(killed.join("fig4.png").exists());
     assert!(killed.join("finalists.json").exists());
 }
 

@@ -3,6 +3,7 @@
 #![warn(missing_docs)]
 
 pub mod episode;
+pub mod figures;
 pub mod filmstrip;
 pub mod gaits;
 pub mod model;
