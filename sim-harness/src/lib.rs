@@ -3,15 +3,18 @@
 #![warn(missing_docs)]
 
 pub mod episode;
+pub mod figures;
 pub mod filmstrip;
 pub mod gaits;
 pub mod model;
 pub mod randomize;
+pub mod oscillator_plot;
 pub mod record;
 pub mod rig;
 pub mod serve;
 pub mod servo;
 pub mod transfer;
+pub mod view;
 pub mod world;
 
 pub use episode::{
