@@ -8,10 +8,11 @@ use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
+use crate::engine::{Engine, build_engine};
 use crate::model::RobotModel;
 use crate::record::{Frame, Recording};
 use crate::servo::Ax12Params;
-use crate::world::{RoughFloor, SimConfig, World, WorldError};
+use crate::world::{RoughFloor, SimConfig, WorldError};
 
 /// How much seeded disturbance an episode gets.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -360,9 +361,9 @@ enum Phase {
 /// Where the time went, when profiling is on.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Profile {
-    /// In [`World::step`], s.
+    /// In [`Engine::step`], s.
     pub world_s: f64,
-    /// Of which inside rapier's pipeline step, s.
+    /// Of which inside the engine's own step (rapier's pipeline, `mj_step`), s.
     pub rapier_s: f64,
     /// In the controller, s.
     pub controller_s: f64,
@@ -372,7 +373,7 @@ pub struct Profile {
 
 /// An episode that can be stepped: one physics step at a time, or to the end.
 pub struct Episode {
-    world: World,
+    world: Box<dyn Engine>,
     controller: BioloidController,
     cfg: EpisodeConfig,
     phase: Phase,
@@ -466,7 +467,7 @@ impl Episode {
     /// The time accounting, if enabled.
     pub fn profile(&self) -> Option<Profile> {
         self.profile.map(|p| Profile {
-            rapier_s: self.world.rapier_s().unwrap_or(0.0),
+            rapier_s: self.world.engine_s().unwrap_or(0.0),
             ..p
         })
     }
@@ -477,8 +478,8 @@ impl Episode {
     }
 
     /// The world (for inspection).
-    pub fn world(&self) -> &World {
-        &self.world
+    pub fn world(&self) -> &dyn Engine {
+        self.world.as_ref()
     }
 
     /// True once the run has ended.
@@ -520,7 +521,7 @@ impl Episode {
         }
         // Pushes (only during the run).
         if self.phase == Phase::Run {
-            self.pushes.apply(&mut self.world, self.odometry.torso);
+            self.pushes.apply(self.world.as_mut(), self.odometry.torso);
         }
         let tw = self.profile.map(|_| Instant::now());
         self.world.step();
@@ -554,7 +555,7 @@ impl Episode {
     }
 
     fn start_run(&mut self) {
-        self.odometry.start(&self.world);
+        self.odometry.start(self.world.as_ref());
         self.phase = Phase::Run;
         self.run_step = 0;
         self.next_net_update = 0;
@@ -577,7 +578,8 @@ impl Episode {
     }
 
     fn abort_reason(&self) -> Option<AbortReason> {
-        self.odometry.abort_reason(&self.world, &self.cfg.abort)
+        self.odometry
+            .abort_reason(self.world.as_ref(), &self.cfg.abort)
     }
 
     /// Steps until the run ends; returns the metrics.
@@ -598,7 +600,7 @@ impl Episode {
             self.run_step as f64 * f64::from(self.world.dt_s())
         };
         self.odometry.metrics(
-            &self.world,
+            self.world.as_ref(),
             self.phase != Phase::Settle,
             survived,
             self.aborted,
@@ -607,7 +609,7 @@ impl Episode {
     }
 }
 
-/// Checks the ranges of an episode configuration that [`World::new`] does not check.
+/// Checks the ranges of an episode configuration that [`crate::World::new`] does not check.
 pub(crate) fn validate(cfg: &EpisodeConfig) -> Result<(), SimError> {
     let ok = |c: bool, m| {
         if c {
@@ -642,7 +644,10 @@ pub(crate) fn validate(cfg: &EpisodeConfig) -> Result<(), SimError> {
 /// The episode's world for a seed: the robot standing straight (all joints 0) with its soles
 /// 0.5 mm above the floor, servos spread by the seed's servo stream, the floor from its floor
 /// stream. Returns the world and the simulation settings it was built with.
-pub(crate) fn build_world(cfg: &EpisodeConfig, seed: u64) -> Result<(World, SimConfig), SimError> {
+pub(crate) fn build_world(
+    cfg: &EpisodeConfig,
+    seed: u64,
+) -> Result<(Box<dyn Engine>, SimConfig), SimError> {
     let model = RobotModel::bioloid();
     let n = &cfg.noise;
     let mut sim = cfg.sim.clone();
@@ -671,7 +676,7 @@ pub(crate) fn build_world(cfg: &EpisodeConfig, seed: u64) -> Result<(World, SimC
             p
         })
         .collect();
-    let world = World::new(model, &sim, &params, 0.0005, false)?;
+    let world = build_engine(model, &sim, &params, 0.0005, false)?;
     Ok((world, sim))
 }
 
@@ -703,7 +708,7 @@ impl Pushes {
     }
 
     /// Starts, continues or ends a push before the world's next step.
-    pub(crate) fn apply(&mut self, world: &mut World, torso: usize) {
+    pub(crate) fn apply(&mut self, world: &mut dyn Engine, torso: usize) {
         let step = world.steps();
         if step >= self.next_step && self.noise.push_mean_interval_s > 0.0 {
             let (lo, hi) = self.noise.push_force_n;
@@ -749,7 +754,7 @@ impl Odometry {
         }
     }
 
-    fn foot_positions(&self, world: &World) -> [[f32; 3]; 2] {
+    fn foot_positions(&self, world: &dyn Engine) -> [[f32; 3]; 2] {
         [
             world.link_point(self.feet[0], self.foot_sole[0]),
             world.link_point(self.feet[1], self.foot_sole[1]),
@@ -757,12 +762,16 @@ impl Odometry {
     }
 
     /// Marks the start of the run: feet and energy so far.
-    pub(crate) fn start(&mut self, world: &World) {
+    pub(crate) fn start(&mut self, world: &dyn Engine) {
         self.start_feet = self.foot_positions(world);
         self.start_energy = world.energy_j();
     }
 
-    pub(crate) fn abort_reason(&self, world: &World, a: &AbortThresholds) -> Option<AbortReason> {
+    pub(crate) fn abort_reason(
+        &self,
+        world: &dyn Engine,
+        a: &AbortThresholds,
+    ) -> Option<AbortReason> {
         if !world.is_finite() {
             return Some(AbortReason::Unstable);
         }
@@ -791,7 +800,7 @@ impl Odometry {
     /// The metrics of a run that started (`started`) and lasted `survived` s so far.
     pub(crate) fn metrics(
         &self,
-        world: &World,
+        world: &dyn Engine,
         started: bool,
         survived: f64,
         aborted: Option<AbortReason>,

@@ -2,16 +2,21 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod engine;
 pub mod episode;
 pub mod filmstrip;
 pub mod gaits;
+pub mod gear;
 pub mod model;
+#[cfg(feature = "mujoco")]
+pub mod mujoco;
 pub mod record;
 pub mod rig;
 pub mod serve;
 pub mod servo;
 pub mod world;
 
+pub use engine::{Engine, EngineKind, build_engine};
 pub use episode::{
     AbortReason, AbortThresholds, Episode, EpisodeConfig, Metrics, NoiseConfig, NoiseLevel,
     SimError, all_survived, run_episode, run_episode_recorded, run_episodes,

@@ -166,6 +166,10 @@ struct SimArgs {
     /// `fitness.push_scale`.
     #[arg(long, value_name = "K", default_value_t = 1.0, value_parser = push_scale, allow_hyphen_values = true)]
     push_scale: f32,
+    /// Physics engine: rapier (the engine of record) or mujoco (a build with the cargo
+    /// feature `mujoco`; see the README, "Second engine: MuJoCo").
+    #[arg(long, value_name = "ENGINE", default_value = "rapier")]
+    engine: sim_harness::EngineKind,
 }
 
 /// `--push-scale`: a finite factor in [0, 10].
@@ -189,6 +193,7 @@ impl SimArgs {
         c.sim.floor_friction = self.friction;
         c.sim.implicit_compliance = self.implicit_compliance;
         c.sim.compliance_slope = self.compliance_slope;
+        c.sim.engine = self.engine;
         c.abort.max_lateral_m = self.max_lateral_m;
         c.abort.max_heading_rad = self.max_heading_deg.to_radians();
         c
@@ -493,8 +498,8 @@ fn cmd_bench(a: BenchArgs) -> Result<ExitCode> {
     let genome = bench_genome(&a.genome)?;
     let cfg = a.sim.config(a.seconds, a.settle);
     println!(
-        "bench: {} × {} s episodes, dt {} ms, backlash {}°, noise {:?}, one thread",
-        a.episodes, a.seconds, a.sim.dt_ms, a.sim.backlash_deg, a.sim.noise
+        "bench: {} × {} s episodes, dt {} ms, backlash {}°, noise {:?}, engine {}, one thread",
+        a.episodes, a.seconds, a.sim.dt_ms, a.sim.backlash_deg, a.sim.noise, a.sim.engine
     );
     let mut wall = 0.0;
     let mut steps = 0u64;
@@ -544,8 +549,9 @@ fn cmd_bench(a: BenchArgs) -> Result<ExitCode> {
     }
     let other = (prof.episode_s - prof.world_s - prof.controller_s).max(0.0);
     println!(
-        "where: world.step {:.1}% (rapier {:.1}%, servo + gear model {:.1}%), controller {:.2}%, episode loop {:.1}%, outside the loop {:.1}%",
+        "where: world.step {:.1}% ({} {:.1}%, servo + gear model {:.1}%), controller {:.2}%, episode loop {:.1}%, outside the loop {:.1}%",
         100.0 * prof.world_s / wall,
+        a.sim.engine,
         100.0 * prof.rapier_s / wall,
         100.0 * (prof.world_s - prof.rapier_s).max(0.0) / wall,
         100.0 * prof.controller_s / wall,

@@ -90,6 +90,8 @@ pub struct RobotModel {
     servos: Vec<ServoJoint>,
     root_link: usize,
     total_mass_kg: f32,
+    /// The URDF text it was parsed from (the MuJoCo engine builds its MJCF from it).
+    source: String,
 }
 
 impl RobotModel {
@@ -183,7 +185,13 @@ impl RobotModel {
             servos,
             root_link,
             total_mass_kg,
+            source: text.to_string(),
         })
+    }
+
+    /// The URDF text the model was parsed from.
+    pub fn urdf_source(&self) -> &str {
+        &self.source
     }
 
     /// Link names, in the order of the model's links.

@@ -2,6 +2,7 @@
 //! setup" (Fig. 1): a fixed base, one AX-12 and an arm, with a dynamometer load torque.
 //! It runs the same [`World`] code as the robot.
 
+use crate::engine::{Engine, build_engine};
 use crate::model::RobotModel;
 use crate::servo::Ax12Params;
 use crate::world::{SimConfig, World, WorldError};
@@ -46,4 +47,15 @@ pub fn rig_world(axis: [f32; 3], params: Ax12Params, cfg: &SimConfig) -> Result<
     let model = RobotModel::from_urdf_str(&rig_urdf(axis))
         .map_err(|_| WorldError::BadConfig("rig URDF"))?;
     World::new(&model, cfg, &[params], 0.5, true)
+}
+
+/// The rig in the engine `cfg.engine` names (rapier or MuJoCo), the same servo model.
+pub fn rig_engine(
+    axis: [f32; 3],
+    params: Ax12Params,
+    cfg: &SimConfig,
+) -> Result<Box<dyn Engine>, WorldError> {
+    let model = RobotModel::from_urdf_str(&rig_urdf(axis))
+        .map_err(|_| WorldError::BadConfig("rig URDF"))?;
+    build_engine(&model, cfg, &[params], 0.5, true)
 }

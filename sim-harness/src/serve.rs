@@ -1,5 +1,5 @@
 //! The simulated robot behind a virtual AX-12 bus: a [`ServoPlant`] whose servos are the
-//! [`World`]'s, so a host player (`servo-bus play`) drives the physics through real packets.
+//! [`crate::World`]'s, so a host player (`servo-bus play`) drives the physics through real packets.
 //!
 //! # What the bus does to the robot
 //! At every [`ServoPlant::advance`] the control tables' commands (Goal Position, Moving
@@ -7,7 +7,7 @@
 //! into the servos' [`Ax12Registers`](crate::Ax12Registers), the physics runs in whole steps
 //! to the bus clock, and the servos' Present Position, Speed and Load (and Moving, Present
 //! Voltage) are written back. Goals reach the servo firmware directly: the bus's own timing
-//! is the latency, so the in-process bus queue ([`World::send_goals`]) is not used.
+//! is the latency, so the in-process bus queue ([`crate::World::send_goals`]) is not used.
 //!
 //! # Time
 //! The plant never reads a clock: the bus passes each interval in. With a speedup F the
@@ -46,10 +46,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use servo_bus::registers;
 use servo_bus::virtual_bus::{ControlTable, ServoPlant};
 
+use crate::engine::Engine;
 use crate::episode::{
     AbortReason, EpisodeConfig, Metrics, Odometry, Pushes, SimError, build_world, validate,
 };
-use crate::world::World;
 
 /// How long the bus keeps answering after every servo's torque went off, bus time.
 pub const LINGER: Duration = Duration::from_millis(500);
@@ -103,7 +103,7 @@ pub enum ServePhase {
 /// The simulated Bioloid as the plant of a [`servo_bus::virtual_bus::VirtualBus`]: table
 /// `k` of the bus (in construction order) is servo `k` of the world (servo ID k + 1).
 pub struct SimPlant {
-    world: World,
+    world: Box<dyn Engine>,
     cfg: EpisodeConfig,
     seed: u64,
     speedup: f64,
@@ -193,8 +193,8 @@ impl SimPlant {
     }
 
     /// The world (for inspection).
-    pub fn world(&self) -> &World {
-        &self.world
+    pub fn world(&self) -> &dyn Engine {
+        self.world.as_ref()
     }
 
     /// The longest bus interval given to one [`ServoPlant::advance`] during the run, bus
@@ -222,8 +222,13 @@ impl SimPlant {
 
     fn current_metrics(&self) -> Metrics {
         let survived = self.run_step as f64 * f64::from(self.world.dt_s());
-        self.odometry
-            .metrics(&self.world, true, survived, self.aborted, self.run_bus_s)
+        self.odometry.metrics(
+            self.world.as_ref(),
+            true,
+            survived,
+            self.aborted,
+            self.run_bus_s,
+        )
     }
 
     fn finish_run(&mut self) {
@@ -278,7 +283,7 @@ impl SimPlant {
     }
 
     fn start_run(&mut self) {
-        self.odometry.start(&self.world);
+        self.odometry.start(self.world.as_ref());
         let dt = f64::from(self.world.dt_s());
         self.pushes = Some(Pushes::new(
             &self.cfg.noise,
@@ -297,7 +302,10 @@ impl SimPlant {
     }
 
     fn check_abort(&mut self) {
-        if let Some(r) = self.odometry.abort_reason(&self.world, &self.cfg.abort) {
+        if let Some(r) = self
+            .odometry
+            .abort_reason(self.world.as_ref(), &self.cfg.abort)
+        {
             self.aborted = Some(r);
             self.finish_run();
         }
@@ -312,7 +320,7 @@ impl SimPlant {
         }
         if self.phase == ServePhase::Run {
             if let Some(p) = self.pushes.as_mut() {
-                p.apply(&mut self.world, self.odometry.torso);
+                p.apply(self.world.as_mut(), self.odometry.torso);
             }
         }
         self.world.step();

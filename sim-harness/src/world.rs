@@ -80,6 +80,9 @@ pub struct SimConfig {
     /// on the robot. Default 32, the factory value; the e-manual's 7 levels (2 … 128,
     /// [`crate::servo::effective_slope`]), smaller is stiffer.
     pub compliance_slope: u8,
+    /// The physics engine (`crate::engine`): rapier, the default, or MuJoCo (feature
+    /// `mujoco`). [`World::new`] is rapier's and ignores it; `engine::build_engine` reads it.
+    pub engine: crate::engine::EngineKind,
 }
 
 impl Default for SimConfig {
@@ -98,6 +101,7 @@ impl Default for SimConfig {
             gravity_z: -9.81,
             implicit_compliance: false,
             compliance_slope: Ax12Registers::default().cw_compliance_slope,
+            engine: crate::engine::EngineKind::Rapier,
         }
     }
 }
@@ -121,6 +125,8 @@ pub enum WorldError {
         /// Parameter sets given.
         got: usize,
     },
+    /// The physics engine refused the model (its message).
+    Engine(String),
 }
 
 impl core::fmt::Display for WorldError {
@@ -130,6 +136,7 @@ impl core::fmt::Display for WorldError {
             WorldError::ParamCount { expected, got } => {
                 write!(f, "{got} servo parameter sets for {expected} joints")
             }
+            WorldError::Engine(m) => write!(f, "physics engine: {m}"),
         }
     }
 }
@@ -755,19 +762,8 @@ impl World {
                 }
                 motor_speed = states[k].1;
             } else {
-                // The motor alone: J·(ω⁺ − ω) = dt·(τ − b·ω⁺ − τ_c·sign ω⁺), backward Euler.
-                let b = emf + p.viscous_nms;
-                let mom = p.armature_kgm2 * j.gear.motor_rad_s + dt * tau;
-                let stick = dt * p.coulomb_nm;
-                let denom = p.armature_kgm2 + dt * b;
-                j.gear.motor_rad_s = if mom > stick {
-                    (mom - stick) / denom
-                } else if mom < -stick {
-                    (mom + stick) / denom
-                } else {
-                    0.0
-                };
-                j.gear.motor_rad += dt * j.gear.motor_rad_s;
+                // The motor alone (the engine-independent part, `gear.rs`).
+                crate::gear::free_motor_step(&mut j.gear, p, tau, emf, dt);
                 motor_speed = j.gear.motor_rad_s;
                 if self.joint_loads[k] != 0.0 {
                     if let Some(rot) = self.bodies.get(j.child).map(|b| *b.rotation()) {
@@ -779,15 +775,9 @@ impl World {
                 }
             }
             // Energy: supply power V·duty·I, counted when drawn.
-            if s.registers.torque_enable {
-                let duty = s.duty();
-                let i = p.current(duty, motor_speed);
-                let power = p.supply_v * duty * i;
-                if power > 0.0 {
-                    self.energy_j += f64::from(power * dt);
-                }
-                self.abs_torque_sum += f64::from((tau - emf * motor_speed).abs());
-            }
+            let (energy, torque) = crate::gear::supply_energy_and_torque(s, motor_speed, dt);
+            self.energy_j += energy;
+            self.abs_torque_sum += torque;
             self.servo_updates += 1;
         }
         let springs: Vec<(usize, (f32, f32))> =
@@ -835,59 +825,22 @@ impl World {
             .collect();
         for (k, j) in self.joints.iter_mut().enumerate() {
             let s = &self.servos[k];
-            let p = &s.params;
-            let half = 0.5 * p.backlash_rad;
             let (q, v) = states[k];
+            let spring = j.spring.0 * (j.spring.1 - q);
+            // The switch itself is engine-independent (`gear.rs`).
             j.impulse_torque = 0.0;
-            if half <= 0.0 {
-                j.gear.engaged = true;
-                j.gear.motor_rad = q;
-                j.gear.motor_rad_s = v;
-                continue;
-            }
-            if j.gear.engaged {
-                let emf = if s.registers.torque_enable {
-                    p.back_emf_damping()
-                } else {
-                    0.0
-                };
-                let b = emf + p.viscous_nms;
-                // Dry friction: known when sliding; when sticking, take the value that keeps
-                // the teeth together (the flank may carry less than the estimate says).
-                let friction = if v.abs() > 1e-3 {
-                    p.coulomb_nm * v.signum()
-                } else {
-                    -j.gear.side * p.coulomb_nm
-                };
-                let spring = j.spring.0 * (j.spring.1 - q);
-                let flank = j.tau_applied + spring
-                    - b * v
-                    - p.armature_kgm2 * (v - j.qdot_before) / dt
-                    - friction;
-                j.gear.motor_rad = q + j.gear.side * half;
-                j.gear.motor_rad_s = v;
-                if j.gear.side * flank < 0.0 {
-                    j.gear.engaged = false;
-                }
-            } else {
-                let gap = j.gear.motor_rad - q;
-                if gap.abs() >= half {
-                    // The teeth meet: an inelastic impact. The motor's momentum relative to
-                    // the output, J_m·(ω_m − q̇), is handed to the multibody as a torque
-                    // impulse over the next step, where rapier shares it with everything the
-                    // output is connected to (a foot on the floor, the rest of the body). The
-                    // motor is put back at the contact: its overshoot within this step is not
-                    // seen by the output-side sensor.
-                    let side = gap.signum();
-                    j.impulse_torque = p.armature_kgm2 * (j.gear.motor_rad_s - v) / dt;
-                    j.gear = GearState {
-                        engaged: true,
-                        side,
-                        motor_rad: q + side * half,
-                        motor_rad_s: v,
-                    };
-                    self.engagements += 1;
-                }
+            if let crate::gear::GearEvent::Impact(tau) = crate::gear::after_step(
+                &mut j.gear,
+                &s.params,
+                s.registers.torque_enable,
+                q,
+                v,
+                j.qdot_before,
+                j.tau_applied + spring,
+                dt,
+            ) {
+                j.impulse_torque = tau;
+                self.engagements += 1;
             }
         }
     }
