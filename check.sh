@@ -65,6 +65,16 @@ cargo test -p controller --features micromath --locked
 step "evolve over MPI: 1, 3 and 4 ranks against the local backend, worker faults"
 cargo test -p evolve --features mpi --locked --lib --test mpi
 
+# The second physics engine (issue 24): sim-harness's feature `mujoco` links the MuJoCo
+# library of the PyPI wheel `mujoco` (mujoco-env.sh pip-installs the version Cargo.lock's
+# mujoco-rs wraps, and exports MUJOCO_DYNAMIC_LINK_DIR and LD_LIBRARY_PATH). The default
+# build and tests above need none of it.
+step "MuJoCo engine: clippy and the rapier-vs-MuJoCo tests (sim-harness --features mujoco)"
+# shellcheck source=sim-harness/mujoco-env.sh
+source sim-harness/mujoco-env.sh
+cargo clippy -p sim-harness --features mujoco --all-targets --locked -- -D warnings
+cargo test -p sim-harness --features mujoco --locked --lib --test mujoco
+
 if [ "$quick" = 0 ]; then
     step "no_std builds, per package, no default features"
     for target in thumbv6m-none-eabi thumbv7em-none-eabihf; do

@@ -44,6 +44,13 @@ const BODY_BIT: u32 = 2;
 const LEFT_BIT: u32 = 4;
 const RIGHT_BIT: u32 = 8;
 
+/// Impedance of the joints' dry-friction constraints (MuJoCo's `solimpfriction`, default
+/// "0.9 0.95 0.001"). MuJoCo's constraints are soft: under a steady torque below the
+/// friction limit a DoF creeps at a rate set by 1 − d. A real gear train held by its
+/// friction does not creep, and rapier's friction does not: with the default the rig held
+/// 0.75 N·m at 30.4 position units off the goal (slope 64) against rapier's 29.3.
+const FRICTION_SOLIMP: &str = "0.99 0.999 0.001";
+
 /// The URDF of `model` as MJCF for MuJoCo (see the module docs).
 pub fn mjcf(
     model: &RobotModel,
@@ -131,7 +138,7 @@ impl Ctx<'_> {
                 let a = j.axis.xyz.0;
                 let _ = writeln!(
                     x,
-                    r#"{pad}  <joint name="{}" type="hinge" axis="{} {} {}" range="{} {}" armature="{}" damping="{}" frictionloss="{}"/>"#,
+                    r#"{pad}  <joint name="{}" type="hinge" axis="{} {} {}" range="{} {}" armature="{}" damping="{}" frictionloss="{}" solimpfriction="{FRICTION_SOLIMP}"/>"#,
                     j.name,
                     a[0],
                     a[1],

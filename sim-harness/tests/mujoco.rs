@@ -1,0 +1,170 @@
+//! rapier and MuJoCo side by side (feature `mujoco`; `source sim-harness/mujoco-env.sh`,
+//! then `cargo test -p sim-harness --features mujoco --test mujoco`): the same servo model
+//! on the one-servo rig must give the same datasheet figures in both engines, and the
+//! standing and marching genomes must stand and march alike.
+#![cfg(feature = "mujoco")]
+
+use sim_harness::rig::rig_engine;
+use sim_harness::servo::{Ax12Params, POSITION_UNITS_PER_RAD};
+use sim_harness::{Engine, EngineKind, Episode, EpisodeConfig, RobotModel, SimConfig};
+
+const VERTICAL: [f32; 3] = [0.0, 0.0, 1.0];
+
+fn cfg(engine: EngineKind) -> SimConfig {
+    SimConfig {
+        engine,
+        ..SimConfig::default()
+    }
+}
+
+fn rig(engine: EngineKind, backlash_deg: f32) -> Box<dyn Engine> {
+    rig_engine(
+        VERTICAL,
+        Ax12Params::datasheet(12.0, backlash_deg.to_radians()),
+        &cfg(engine),
+    )
+    .unwrap()
+}
+
+fn run(w: &mut dyn Engine, seconds: f32) {
+    let n = (seconds / w.dt_s()).round() as usize;
+    for _ in 0..n {
+        w.step();
+    }
+}
+
+/// Mean output speed at full duty against `load` (as `tests/servo_datasheet.rs`).
+fn speed_under_load(engine: EngineKind, load: f32) -> f32 {
+    let mut w = rig(engine, 1.0);
+    w.set_pose(&[-2.0]);
+    w.servo_mut(0).unwrap().registers.goal_position_raw = 1023;
+    w.set_joint_load(0, -load);
+    run(w.as_mut(), 0.3);
+    let (q0, _) = w.joint_state(0);
+    run(w.as_mut(), 0.2);
+    let (q1, _) = w.joint_state(0);
+    (q1 - q0) / 0.2
+}
+
+fn stall_torque(engine: EngineKind) -> f32 {
+    let loads = [0.3f32, 0.6, 0.9, 1.2];
+    let speeds: Vec<f32> = loads.iter().map(|&l| speed_under_load(engine, l)).collect();
+    let n = loads.len() as f32;
+    let mx = loads.iter().sum::<f32>() / n;
+    let my = speeds.iter().sum::<f32>() / n;
+    let sxy: f32 = loads
+        .iter()
+        .zip(&speeds)
+        .map(|(x, y)| (x - mx) * (y - my))
+        .sum();
+    let sxx: f32 = loads.iter().map(|x| (x - mx) * (x - mx)).sum();
+    mx - my / (sxy / sxx)
+}
+
+/// The motor–output band under a ±0.1 N·m load reversal at 1 Hz, degrees.
+fn dead_band(engine: EngineKind, backlash_deg: f32) -> f32 {
+    let mut w = rig(engine, backlash_deg);
+    let mut plus = Vec::new();
+    let mut minus = Vec::new();
+    let steps = (6.0 / w.dt_s()) as usize;
+    for i in 0..steps {
+        let t = i as f32 * w.dt_s();
+        w.set_joint_load(0, 0.1 * (core::f32::consts::TAU * t).sin());
+        w.step();
+        if t > 2.0 {
+            let (q, _) = w.joint_state(0);
+            let g = w.gear(0).unwrap();
+            let phase = t % 1.0;
+            if g.engaged && (phase - 0.25).abs() < 0.03 {
+                plus.push(q - g.motor_rad);
+            }
+            if g.engaged && (phase - 0.75).abs() < 0.03 {
+                minus.push(q - g.motor_rad);
+            }
+        }
+    }
+    let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len() as f32;
+    (mean(&plus) - mean(&minus)).to_degrees()
+}
+
+/// The holding error under 0.75 N·m at compliance slope `slope`, in position units: the
+/// output angle itself (not the quantised register), averaged over the last 0.5 s of 1.5 s.
+fn compliance_error(engine: EngineKind, slope: u8) -> f32 {
+    let c = SimConfig {
+        compliance_slope: slope,
+        ..cfg(engine)
+    };
+    let mut w = rig_engine(VERTICAL, Ax12Params::datasheet(12.0, 0.0), &c).unwrap();
+    w.set_joint_load(0, -0.75);
+    run(w.as_mut(), 1.0);
+    let n = (0.5 / w.dt_s()).round() as usize;
+    let mut sum = 0.0;
+    for _ in 0..n {
+        w.step();
+        sum += -w.joint_state(0).0 * POSITION_UNITS_PER_RAD;
+    }
+    sum / n as f32
+}
+
+fn within(a: f32, b: f32, rel: f32) -> bool {
+    (a - b).abs() <= rel * a.abs().max(b.abs())
+}
+
+#[test]
+fn the_rig_gives_the_same_datasheet_figures_in_both_engines() {
+    let [r, m] = EngineKind::ALL;
+    let (v_r, v_m) = (speed_under_load(r, 0.0), speed_under_load(m, 0.0));
+    let (s_r, s_m) = (stall_torque(r), stall_torque(m));
+    let (b_r, b_m) = (dead_band(r, 1.0), dead_band(m, 1.0));
+    let e_r = [16, 32, 64].map(|s| compliance_error(r, s));
+    let e_m = [16, 32, 64].map(|s| compliance_error(m, s));
+    eprintln!(
+        "no-load speed {v_r:.4} / {v_m:.4} rad/s, stall torque {s_r:.4} / {s_m:.4} N·m, \
+         dead band {b_r:.4} / {b_m:.4}°, compliance error at slope 16/32/64 {e_r:.2?} / {e_m:.2?} units \
+         (rapier / MuJoCo)"
+    );
+    assert!(within(v_r, v_m, 0.02), "{v_r} {v_m}");
+    assert!(within(s_r, s_m, 0.02), "{s_r} {s_m}");
+    assert!(within(b_r, b_m, 0.02), "{b_r} {b_m}");
+    for (a, b) in e_r.iter().zip(&e_m) {
+        assert!(within(*a, *b, 0.02), "{a} {b}");
+    }
+}
+
+/// Torso height at the end and horizontal torso drift over the run, m.
+fn stand_or_march(engine: EngineKind, genome: &controller::Genome) -> (f32, f32, f32) {
+    let c = EpisodeConfig {
+        sim: cfg(engine),
+        duration_s: 20.0,
+        ..EpisodeConfig::default()
+    };
+    let torso = RobotModel::bioloid().link_index("torso").unwrap();
+    let mut e = Episode::new(genome, &c, 0).unwrap();
+    // The run starts after the settle; measure the drift from there.
+    let settle = (c.settle_s / f64::from(c.sim.dt_s)).round() as u64;
+    while e.world().steps() < settle {
+        e.step();
+    }
+    let (p0, _) = e.world().link_pose(torso);
+    let m = e.run_to_end();
+    assert_eq!(m.aborted, None, "{engine}: {m:?}");
+    let (p1, _) = e.world().link_pose(torso);
+    (p1[2], p1[0] - p0[0], p1[1] - p0[1])
+}
+
+#[test]
+fn standing_and_marching_agree_across_the_engines() {
+    for (name, g) in [
+        ("standing", controller::Genome::standing()),
+        ("marching", sim_harness::gaits::marching()),
+    ] {
+        let (z_r, dx_r, dy_r) = stand_or_march(EngineKind::Rapier, &g);
+        let (z_m, dx_m, dy_m) = stand_or_march(EngineKind::Mujoco, &g);
+        eprintln!(
+            "{name}: torso height {z_r:.4} / {z_m:.4} m, drift ({dx_r:+.4}, {dy_r:+.4}) / ({dx_m:+.4}, {dy_m:+.4}) m (rapier / MuJoCo)"
+        );
+        assert!((z_r - z_m).abs() < 0.005, "{name}: {z_r} {z_m}");
+        let drift = ((dx_r - dx_m).powi(2) + (dy_r - dy_m).powi(2)).sqrt();
+        assert!(drift < 0.02, "{name}: drift differs by {drift}");
+    }
+}
