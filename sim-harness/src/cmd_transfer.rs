@@ -12,7 +12,7 @@ use sim_harness::transfer::{
 };
 use sim_harness::{AbortThresholds, SimConfig};
 
-use super::{GenomeSource, Servo, push_scale, tmp_path, write_atomic};
+use super::{GenomeSource, Servo, push_scale, write_atomic};
 
 #[derive(Args, Debug)]
 pub(crate) struct TransferArgs {
@@ -119,15 +119,15 @@ pub(crate) fn cmd_transfer(a: TransferArgs) -> Result<ExitCode> {
         write_atomic(p, md.as_bytes())?;
     }
     if let Some(p) = &a.png {
-        let tmp = tmp_path(p).with_extension("tmp.png");
         let title = match &a.genome.genome {
             Some(g) => format!("transfer matrix of {}", g.display()),
             None => "transfer matrix".to_string(),
         };
-        matrix
-            .draw_png(&tmp, &title)
-            .map_err(|e| anyhow::anyhow!("cannot draw {}: {e}", p.display()))?;
-        std::fs::rename(&tmp, p).with_context(|| format!("cannot rename to {}", p.display()))?;
+        atomic_file::write_via_path(p, |tmp| -> Result<()> {
+            matrix
+                .draw_png(tmp, &title)
+                .map_err(|e| anyhow::anyhow!("cannot draw {}: {e}", p.display()))
+        })?;
     }
     if a.json {
         println!("{json}");

@@ -2,13 +2,17 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod engine;
 pub mod episode;
 pub mod figures;
 pub mod filmstrip;
 pub mod gaits;
+pub mod gear;
 pub mod model;
-pub mod randomize;
+#[cfg(feature = "mujoco")]
+pub mod mujoco;
 pub mod oscillator_plot;
+pub mod randomize;
 pub mod record;
 pub mod rig;
 pub mod serve;
@@ -17,6 +21,7 @@ pub mod transfer;
 pub mod view;
 pub mod world;
 
+pub use engine::{Engine, EngineKind, build_engine};
 pub use episode::{
     AbortReason, AbortThresholds, Episode, EpisodeConfig, Metrics, NoiseConfig, NoiseLevel,
     SimError, all_survived, run_episode, run_episode_recorded, run_episodes,

@@ -202,6 +202,10 @@ struct SimArgs {
     /// position servo close to the paper's ODE model (no backlash, no torque-speed limit).
     #[arg(long, value_enum, default_value = "ax12")]
     servo: Servo,
+    /// Physics engine: rapier (the engine of record) or mujoco (a build with the cargo
+    /// feature `mujoco`; see the README, "Second engine: MuJoCo").
+    #[arg(long, value_name = "ENGINE", default_value = "rapier")]
+    engine: sim_harness::EngineKind,
 }
 
 /// `--servo`.
@@ -245,6 +249,7 @@ impl SimArgs {
         c.sim.implicit_compliance = self.implicit_compliance;
         c.sim.compliance_slope = self.compliance_slope;
         c.sim.servo = self.servo.into();
+        c.sim.engine = self.engine;
         c.abort.max_lateral_m = self.max_lateral_m;
         c.abort.max_heading_rad = self.max_heading_deg.to_radians();
         c
@@ -608,10 +613,10 @@ fn cmd_plot_oscillator(a: PlotOscillatorArgs) -> Result<ExitCode> {
         }
         (None, None) => bail!("give --genome FILE or --weights W11,W12,W21,W22"),
     };
-    let tmp = tmp_path(&a.out).with_extension("tmp.png");
-    draw(&genome, a.steps, outputs, &title, &tmp)?;
-    std::fs::rename(&tmp, &a.out)
-        .with_context(|| format!("cannot rename to {}", a.out.display()))?;
+    atomic_file::write_via_path(&a.out, |tmp| -> Result<()> {
+        Ok(draw(&genome, a.steps, outputs, &title, tmp)?)
+    })
+    .with_context(|| format!("cannot write {}", a.out.display()))?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -641,8 +646,8 @@ fn cmd_bench(a: BenchArgs) -> Result<ExitCode> {
     let genome = bench_genome(&a.genome)?;
     let cfg = a.sim.config(a.seconds, a.settle);
     println!(
-        "bench: {} × {} s episodes, dt {} ms, backlash {}°, noise {:?}, one thread",
-        a.episodes, a.seconds, a.sim.dt_ms, a.sim.backlash_deg, a.sim.noise
+        "bench: {} × {} s episodes, dt {} ms, backlash {}°, noise {:?}, engine {}, one thread",
+        a.episodes, a.seconds, a.sim.dt_ms, a.sim.backlash_deg, a.sim.noise, a.sim.engine
     );
     let mut wall = 0.0;
     let mut steps = 0u64;
@@ -692,8 +697,9 @@ fn cmd_bench(a: BenchArgs) -> Result<ExitCode> {
     }
     let other = (prof.episode_s - prof.world_s - prof.controller_s).max(0.0);
     println!(
-        "where: world.step {:.1}% (rapier {:.1}%, servo + gear model {:.1}%), controller {:.2}%, episode loop {:.1}%, outside the loop {:.1}%",
+        "where: world.step {:.1}% ({} {:.1}%, servo + gear model {:.1}%), controller {:.2}%, episode loop {:.1}%, outside the loop {:.1}%",
         100.0 * prof.world_s / wall,
+        a.sim.engine,
         100.0 * prof.rapier_s / wall,
         100.0 * (prof.world_s - prof.rapier_s).max(0.0) / wall,
         100.0 * prof.controller_s / wall,
