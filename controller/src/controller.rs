@@ -5,6 +5,7 @@ use crate::NUM_NEURONS;
 use crate::genome::{Genome, GenomeFileError};
 use crate::layout::{JointLayout, LayoutError, Side};
 use crate::math::MathBackend;
+use crate::sensors::{self, Feedback, SENSOR_INPUTS, Sensors};
 
 /// The oscillator's initial activation, as in the paper's Fig. 4: a = (0.01, 0.0).
 /// The origin is a fixed point of `tanh(Ω a)`, so the state must start off it.
@@ -53,10 +54,24 @@ impl core::error::Error for ControllerError {
 ///
 /// No method panics, for any valid genome and layout: all state is fixed-size and every
 /// target is clamped to its joint's limits.
+///
+/// # Closed loop
+/// [`Controller::step_with`] takes the robot's [`Sensors`] readings; each output neuron
+/// then adds its coupling-weighted inputs to its sum ([`crate::sensors`]):
+/// `o_j = tanh(w_j1·a1 + w_j2·a2 + θ_j + Σ_k c_jk·x_k)`, the left copy with the mirrored
+/// inputs. The inputs reach the output neurons only, not the oscillator. For an
+/// open-loop genome (all coupling weights zero) the sum is not formed at all, so
+/// `step_with` gives exactly the targets of [`Controller::step`], bit for bit, whatever
+/// the readings.
 #[derive(Clone, Debug)]
 pub struct Controller<const J: usize> {
     omega: [[f32; 2]; 2],
     neurons: [[f32; 3]; NUM_NEURONS],
+    feedback: Feedback,
+    closed_loop: bool,
+    gyro_bias_raw: [i16; 3],
+    yaw_rad: f32,
+    inputs: [f32; SENSOR_INPUTS],
     layout: JointLayout<J>,
     backend: MathBackend,
     net_rate_hz: f32,
@@ -103,6 +118,11 @@ impl<const J: usize> Controller<J> {
         let mut c = Controller {
             omega: genome.omega(),
             neurons,
+            feedback: *genome.feedback(),
+            closed_loop: genome.is_closed_loop(),
+            gyro_bias_raw: [0; 3],
+            yaw_rad: 0.0,
+            inputs: [0.0; SENSOR_INPUTS],
             layout: *layout,
             backend,
             net_rate_hz: genome.net_rate_hz(),
@@ -116,15 +136,44 @@ impl<const J: usize> Controller<J> {
         c
     }
 
-    /// Back to step 0: the initial activation and the starting pose.
+    /// Back to step 0: the initial activation, the starting pose, the integrated yaw at
+    /// 0 and no inputs. The gyro bias is kept.
     pub fn reset(&mut self) {
         self.tick = 0;
         self.a = INITIAL_ACTIVATION;
+        self.yaw_rad = 0.0;
+        self.inputs = [0.0; SENSOR_INPUTS];
         self.compute_outputs();
     }
 
+    /// Puts the oscillator in state `a` (the outputs and targets follow at once), as for
+    /// a phase reset. Non-finite components are taken as 0.
+    pub fn set_activation(&mut self, a: [f32; 2]) {
+        self.a = a.map(|x| if x.is_finite() { x } else { 0.0 });
+        self.compute_outputs();
+    }
+
+    /// The gyro's zero-rate reading, subtracted from every gyro reading. The MPU-6050's
+    /// zero-rate output is only specified to ±20 °/s, so the caller measures it with the
+    /// robot still (the mean of a few hundred readings) before it walks.
+    pub fn set_gyro_bias_raw(&mut self, bias_raw: [i16; 3]) {
+        self.gyro_bias_raw = bias_raw;
+    }
+
+    /// One net update with sensor readings: the yaw rate is integrated over one update
+    /// period into the heading, then the oscillator steps and the outputs weigh the
+    /// inputs (see the type's docs). Returns the new joint targets.
+    pub fn step_with(&mut self, sensors: &Sensors) -> &[f32; J] {
+        let period = self.update_period_s();
+        let yaw_rate = sensors::gyro_rad_s(sensors.gyro_raw[2], self.gyro_bias_raw[2]);
+        self.yaw_rad = sensors::wrap_pi(self.yaw_rad + yaw_rate * period);
+        self.inputs = sensors::inputs(sensors, self.gyro_bias_raw, self.yaw_rad);
+        self.step()
+    }
+
     /// One net update: `a ← tanh(Ω a)`, then the outputs and joint targets for the new
-    /// state. Returns the new joint targets, radians, in layout order.
+    /// state, with the inputs of the last [`Controller::step_with`] (none for an open-loop
+    /// run). Returns the new joint targets, radians, in layout order.
     pub fn step(&mut self) -> &[f32; J] {
         let [[w11, w12], [w21, w22]] = self.omega;
         let [a1, a2] = self.a;
@@ -139,12 +188,19 @@ impl<const J: usize> Controller<J> {
 
     fn compute_outputs(&mut self) {
         let [a1, a2] = self.a;
+        let mirrored = sensors::mirrored(&self.inputs);
         for (j, [w1, w2, theta]) in self.neurons.iter().enumerate() {
             // Right (and centre): o_j = tanh(w_j1·a1 + w_j2·a2 + θ_j).
-            self.right[j] = self.backend.tanh(w1 * a1 + w2 * a2 + theta);
+            let mut right = w1 * a1 + w2 * a2 + theta;
             // Left: the same neuron on the negated state −a, which is the same attractor
             // half a period away (tanh is odd): tanh(−w_j1·a1 − w_j2·a2 + θ_j).
-            self.left[j] = self.backend.tanh(-w1 * a1 - w2 * a2 + theta);
+            let mut left = -w1 * a1 - w2 * a2 + theta;
+            if self.closed_loop {
+                right += self.feedback.drive(j, &self.inputs);
+                left += self.feedback.drive(j, &mirrored);
+            }
+            self.right[j] = self.backend.tanh(right);
+            self.left[j] = self.backend.tanh(left);
         }
         for (t, joint) in self.targets.iter_mut().zip(self.layout.joints.iter()) {
             let n = usize::from(joint.neuron) % NUM_NEURONS;
@@ -164,6 +220,22 @@ impl<const J: usize> Controller<J> {
     /// The oscillator state `(a1, a2)` of the current step.
     pub fn activation(&self) -> [f32; 2] {
         self.a
+    }
+
+    /// The sensor inputs of the current step, as the right side weighs them (all zero
+    /// before the first [`Controller::step_with`]).
+    pub fn inputs(&self) -> &[f32; SENSOR_INPUTS] {
+        &self.inputs
+    }
+
+    /// The yaw integrated from the gyro since step 0, radians in (−π, π].
+    pub fn yaw_rad(&self) -> f32 {
+        self.yaw_rad
+    }
+
+    /// Whether the genome weighs its sensors.
+    pub fn is_closed_loop(&self) -> bool {
+        self.closed_loop
     }
 
     /// The outputs `o_0..o_9` of the current step (right side and centre).

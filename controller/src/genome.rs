@@ -1,11 +1,15 @@
-//! The genome: 34 numbers that are the whole gait, and its binary file format.
+//! The genome: 34 numbers that are the whole open-loop gait, optionally 80 sensor
+//! coupling weights that close the loop, and its binary file format.
 //!
 //! Gene order: `[ω11, ω12, ω21, ω22, then (w_j1, w_j2, θ_j) for j = 0..9]`.
+//! The coupling weights ([`Feedback`]) come after, neuron by neuron; gene index
+//! `34 + 8·j + k` is neuron j's weight of sensor input k ([`crate::sensors`]).
 //! Besides the genes, a genome records what it means: the joint layout it was evolved
 //! for (as a [`JointLayout::fingerprint`]), the math backend, and the net update rate.
 
 use crate::layout::JointLayout;
 use crate::math::MathBackend;
+use crate::sensors::{Feedback, INPUT_NAMES, SENSOR_INPUTS};
 use crate::{GENOME_LEN, NUM_NEURONS};
 
 /// The largest magnitude a gene may have. `tanh` saturates long before: with |x| ≤ 100
@@ -53,12 +57,12 @@ impl core::fmt::Display for GenomeError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             GenomeError::NonFinite { index } => {
-                write!(f, "gene {index} ({}) is not finite", gene_name(*index))
+                write!(f, "gene {index} ({}) is not finite", GeneName(*index))
             }
             GenomeError::OutOfBounds { index, value } => write!(
                 f,
                 "gene {index} ({}) = {value} is outside ±{GENE_BOUND}",
-                gene_name(*index)
+                GeneName(*index)
             ),
             GenomeError::InvalidNetRate { value } => write!(
                 f,
@@ -70,7 +74,26 @@ impl core::fmt::Display for GenomeError {
 
 impl core::error::Error for GenomeError {}
 
-/// The name of gene `index` in the gene order, e.g. `"w3_2"` or `"theta7"`.
+/// Displays the name of gene `index`: [`gene_name`] for the 34 open-loop genes,
+/// `c{j}_{input}` (e.g. `c3_tilt_roll`) for the coupling weights after them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GeneName(pub usize);
+
+impl core::fmt::Display for GeneName {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self.0.checked_sub(GENOME_LEN) {
+            None => f.write_str(gene_name(self.0)),
+            Some(k) if k < Feedback::LEN => {
+                let (j, input) = (k / SENSOR_INPUTS, k % SENSOR_INPUTS);
+                write!(f, "c{j}_{}", INPUT_NAMES[input])
+            }
+            Some(_) => f.write_str("?"),
+        }
+    }
+}
+
+/// The name of open-loop gene `index` in the gene order, e.g. `"w3_2"` or `"theta7"`
+/// (`"?"` past the 34th; see [`GeneName`] for the coupling weights).
 pub fn gene_name(index: usize) -> &'static str {
     const NAMES: [&str; GENOME_LEN] = [
         "omega11", "omega12", "omega21", "omega22", "w0_1", "w0_2", "theta0", "w1_1", "w1_2",
@@ -88,36 +111,62 @@ pub fn gene_name(index: usize) -> &'static str {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Genome {
     genes: [f32; GENOME_LEN],
+    feedback: Feedback,
     layout_id: u32,
     backend: MathBackend,
     net_rate_hz: f32,
 }
 
+fn check_genes(genes: &[f32], first_index: usize) -> Result<(), GenomeError> {
+    for (k, &value) in genes.iter().enumerate() {
+        let index = first_index + k;
+        if !value.is_finite() {
+            return Err(GenomeError::NonFinite { index });
+        }
+        if value.abs() > GENE_BOUND {
+            return Err(GenomeError::OutOfBounds { index, value });
+        }
+    }
+    Ok(())
+}
+
 impl Genome {
-    /// A genome from its genes and meaning, validated.
+    /// An open-loop genome from its genes and meaning, validated.
     pub fn new(
         genes: [f32; GENOME_LEN],
         layout_id: u32,
         backend: MathBackend,
         net_rate_hz: f32,
     ) -> Result<Genome, GenomeError> {
-        for (index, &value) in genes.iter().enumerate() {
-            if !value.is_finite() {
-                return Err(GenomeError::NonFinite { index });
-            }
-            if value.abs() > GENE_BOUND {
-                return Err(GenomeError::OutOfBounds { index, value });
-            }
-        }
+        check_genes(&genes, 0)?;
         if !(net_rate_hz > 0.0 && net_rate_hz <= MAX_NET_RATE_HZ) {
             return Err(GenomeError::InvalidNetRate { value: net_rate_hz });
         }
         Ok(Genome {
             genes,
+            feedback: Feedback::NONE,
             layout_id,
             backend,
             net_rate_hz,
         })
+    }
+
+    /// The same genome with sensor coupling weights, validated like the genes (gene
+    /// indices 34.. in errors).
+    pub fn with_feedback(&self, feedback: Feedback) -> Result<Genome, GenomeError> {
+        check_genes(&feedback.flat(), GENOME_LEN)?;
+        Ok(Genome { feedback, ..*self })
+    }
+
+    /// The sensor coupling weights ([`Feedback::NONE`] for an open-loop genome).
+    pub fn feedback(&self) -> &Feedback {
+        &self.feedback
+    }
+
+    /// Whether the genome weighs its sensors: a closed-loop genome, written as format
+    /// version 2. An open-loop genome is written as version 1, byte for byte as before.
+    pub fn is_closed_loop(&self) -> bool {
+        self.feedback.is_active()
     }
 
     /// A genome for `layout`, with the native backend and the paper's 10 Hz.
@@ -152,6 +201,7 @@ impl Genome {
         genes[..4].copy_from_slice(&PAPER_INITIAL_OMEGA);
         Genome {
             genes,
+            feedback: Feedback::NONE,
             layout_id: crate::BIOLOID_19.fingerprint(),
             backend: MathBackend::NATIVE,
             net_rate_hz: PAPER_NET_RATE_HZ,
@@ -165,15 +215,20 @@ impl Genome {
         genes[..4].copy_from_slice(&PAPER_INITIAL_OMEGA);
         Genome {
             genes,
+            feedback: Feedback::NONE,
             layout_id: crate::BIOLOID_19.fingerprint(),
             backend: MathBackend::NATIVE,
             net_rate_hz: PAPER_NET_RATE_HZ,
         }
     }
 
-    /// The same meaning with other genes, validated.
+    /// The same meaning (and coupling) with other open-loop genes, validated.
     pub fn with_genes(&self, genes: [f32; GENOME_LEN]) -> Result<Genome, GenomeError> {
-        Genome::new(genes, self.layout_id, self.backend, self.net_rate_hz)
+        let g = Genome::new(genes, self.layout_id, self.backend, self.net_rate_hz)?;
+        Ok(Genome {
+            feedback: self.feedback,
+            ..g
+        })
     }
 
     /// The genes, in the documented order.
@@ -238,19 +293,82 @@ impl Genome {
 
 /// Binary genome files: the form that is flashed.
 ///
-/// Little-endian, fixed layout, [`GenomeFile::LEN`] bytes:
+/// Little-endian, fixed layout. Version 1 ([`GenomeFile::LEN`] = 156 bytes) is an
+/// open-loop genome; version 2 ([`GenomeFile::LEN_V2`] = 476 bytes) adds the sensor
+/// coupling weights. An open-loop genome is always written as version 1, so every file
+/// written before version 2 existed is still written the same, byte for byte.
 ///
 /// | Offset | Size | Field |
 /// |---|---|---|
 /// | 0 | 4 | magic `SO2G` |
-/// | 4 | 2 | format version, `1` |
+/// | 4 | 2 | format version, `1` or `2` |
 /// | 6 | 1 | math backend (1 = libm, 2 = micromath) |
 /// | 7 | 1 | reserved, 0 |
 /// | 8 | 4 | layout identifier ([`JointLayout::fingerprint`]) |
 /// | 12 | 4 | net update rate, Hz, f32 |
 /// | 16 | 136 | the 34 genes, f32 |
-/// | 152 | 4 | CRC-32 (ISO-HDLC, as zlib) of bytes 0..152 |
+/// | 152 | 4 | version 1: CRC-32 (ISO-HDLC, as zlib) of bytes 0..152 |
+/// | 152 | 320 | version 2: the 80 coupling weights, f32, neuron by neuron ([`Feedback::flat`]) |
+/// | 472 | 4 | version 2: CRC-32 of bytes 0..472 |
 pub struct GenomeFile;
+
+/// The bytes of a binary genome file: [`GenomeFile::LEN`] or [`GenomeFile::LEN_V2`] of
+/// them. Dereferences to `[u8]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GenomeBytes {
+    buf: [u8; GenomeFile::LEN_V2],
+    len: usize,
+}
+
+impl GenomeBytes {
+    /// The file's bytes.
+    pub fn as_slice(&self) -> &[u8] {
+        &self.buf[..self.len]
+    }
+
+    /// The file's bytes, mutable (for tests that corrupt a file on purpose).
+    pub fn as_mut_slice(&mut self) -> &mut [u8] {
+        &mut self.buf[..self.len]
+    }
+}
+
+impl core::ops::Deref for GenomeBytes {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        self.as_slice()
+    }
+}
+
+impl core::ops::DerefMut for GenomeBytes {
+    fn deref_mut(&mut self) -> &mut [u8] {
+        self.as_mut_slice()
+    }
+}
+
+impl AsRef<[u8]> for GenomeBytes {
+    fn as_ref(&self) -> &[u8] {
+        self.as_slice()
+    }
+}
+
+impl PartialEq<[u8]> for GenomeBytes {
+    fn eq(&self, other: &[u8]) -> bool {
+        self.as_slice() == other
+    }
+}
+
+impl<const N: usize> PartialEq<[u8; N]> for GenomeBytes {
+    fn eq(&self, other: &[u8; N]) -> bool {
+        self.as_slice() == other.as_slice()
+    }
+}
+
+#[cfg(feature = "std")]
+impl PartialEq<GenomeBytes> for std::vec::Vec<u8> {
+    fn eq(&self, other: &GenomeBytes) -> bool {
+        self.as_slice() == other.as_slice()
+    }
+}
 
 /// Why bytes are not a usable genome file.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -357,7 +475,7 @@ impl core::fmt::Display for GenomeFileError {
             GenomeFileError::NonFinite { index } => write!(
                 f,
                 "genome file gene {index} ({}) is not finite",
-                gene_name(*index)
+                GeneName(*index)
             ),
             GenomeFileError::Invalid(e) => write!(f, "genome file is invalid: {e}"),
         }
@@ -385,6 +503,8 @@ mod field {
     pub const NET_RATE: Range<usize> = 12..16;
     pub const GENES: usize = 16;
     pub const CRC: Range<usize> = 152..156;
+    pub const FEEDBACK: usize = 152;
+    pub const CRC_V2: Range<usize> = 472..476;
 }
 
 fn le_u32(b: &[u8], r: core::ops::Range<usize>) -> u32 {
@@ -396,16 +516,36 @@ fn le_u32(b: &[u8], r: core::ops::Range<usize>) -> u32 {
 impl GenomeFile {
     /// The file starts with these bytes.
     pub const MAGIC: [u8; 4] = *b"SO2G";
-    /// The format version written and read by this build.
+    /// The format version of an open-loop genome.
     pub const VERSION: u16 = 1;
-    /// The exact length of a file.
+    /// The format version of a closed-loop genome (with sensor coupling weights).
+    pub const VERSION_V2: u16 = 2;
+    /// The exact length of a version 1 file.
     pub const LEN: usize = field::CRC.end;
+    /// The exact length of a version 2 file.
+    pub const LEN_V2: usize = field::CRC_V2.end;
 
-    /// Writes `genome` as a binary file.
-    pub fn emit(genome: &Genome) -> [u8; GenomeFile::LEN] {
-        let mut b = [0u8; GenomeFile::LEN];
+    /// The length of a file of format `version`, if this build reads it.
+    pub const fn len_of_version(version: u16) -> Option<usize> {
+        match version {
+            GenomeFile::VERSION => Some(GenomeFile::LEN),
+            GenomeFile::VERSION_V2 => Some(GenomeFile::LEN_V2),
+            _ => None,
+        }
+    }
+
+    /// Writes `genome` as a binary file: version 1 for an open-loop genome (byte for byte
+    /// what every earlier build wrote), version 2 for a closed-loop one.
+    pub fn emit(genome: &Genome) -> GenomeBytes {
+        let v2 = genome.is_closed_loop();
+        let (version, crc_at) = if v2 {
+            (GenomeFile::VERSION_V2, field::CRC_V2)
+        } else {
+            (GenomeFile::VERSION, field::CRC)
+        };
+        let mut b = [0u8; GenomeFile::LEN_V2];
         b[field::MAGIC].copy_from_slice(&GenomeFile::MAGIC);
-        b[field::VERSION].copy_from_slice(&GenomeFile::VERSION.to_le_bytes());
+        b[field::VERSION].copy_from_slice(&version.to_le_bytes());
         b[field::BACKEND] = genome.backend.code();
         b[field::RESERVED] = 0;
         b[field::LAYOUT].copy_from_slice(&genome.layout_id.to_le_bytes());
@@ -414,9 +554,18 @@ impl GenomeFile {
             let at = field::GENES + 4 * k;
             b[at..at + 4].copy_from_slice(&g.to_bits().to_le_bytes());
         }
-        let crc = CRC32.checksum(&b[..field::CRC.start]);
-        b[field::CRC].copy_from_slice(&crc.to_le_bytes());
-        b
+        if v2 {
+            for (k, w) in genome.feedback.flat().iter().enumerate() {
+                let at = field::FEEDBACK + 4 * k;
+                b[at..at + 4].copy_from_slice(&w.to_bits().to_le_bytes());
+            }
+        }
+        let crc = CRC32.checksum(&b[..crc_at.start]);
+        b[crc_at.clone()].copy_from_slice(&crc.to_le_bytes());
+        GenomeBytes {
+            buf: b,
+            len: crc_at.end,
+        }
     }
 
     /// Parses a binary file from untrusted bytes, without allocating. Checks, in order:
@@ -441,23 +590,21 @@ impl GenomeFile {
             });
         }
         let version = u16::from_le_bytes([bytes[4], bytes[5]]);
-        if version != GenomeFile::VERSION {
+        let Some(len) = GenomeFile::len_of_version(version) else {
             return Err(GenomeFileError::UnsupportedVersion { found: version });
+        };
+        if found < len {
+            return Err(GenomeFileError::Truncated { needed: len, found });
         }
-        if found < GenomeFile::LEN {
-            return Err(GenomeFileError::Truncated {
-                needed: GenomeFile::LEN,
-                found,
-            });
-        }
-        if found > GenomeFile::LEN {
+        if found > len {
             return Err(GenomeFileError::TrailingBytes {
-                expected: GenomeFile::LEN,
+                expected: len,
                 found,
             });
         }
-        let stored = le_u32(bytes, field::CRC);
-        let computed = CRC32.checksum(&bytes[..field::CRC.start]);
+        let crc_at = len - 4..len;
+        let stored = le_u32(bytes, crc_at.clone());
+        let computed = CRC32.checksum(&bytes[..crc_at.start]);
         if stored != computed {
             return Err(GenomeFileError::BadCrc { stored, computed });
         }
@@ -471,7 +618,16 @@ impl GenomeFile {
             let at = field::GENES + 4 * k;
             *g = f32::from_bits(le_u32(bytes, at..at + 4));
         }
-        Ok(Genome::new(genes, layout_id, backend, net_rate_hz)?)
+        let genome = Genome::new(genes, layout_id, backend, net_rate_hz)?;
+        if version == GenomeFile::VERSION {
+            return Ok(genome);
+        }
+        let mut flat = [0.0f32; Feedback::LEN];
+        for (k, w) in flat.iter_mut().enumerate() {
+            let at = field::FEEDBACK + 4 * k;
+            *w = f32::from_bits(le_u32(bytes, at..at + 4));
+        }
+        Ok(genome.with_feedback(Feedback::from_flat(&flat))?)
     }
 
     /// [`GenomeFile::parse`], then checks that the genome was made for `layout` and the
@@ -509,9 +665,10 @@ mod tests {
         assert_eq!(GenomeFile::parse_for(&b, &BIOLOID_19), Ok(g));
     }
 
-    fn recrc(b: &mut [u8; GenomeFile::LEN]) {
-        let crc = CRC32.checksum(&b[..152]);
-        b[152..].copy_from_slice(&crc.to_le_bytes());
+    fn recrc(b: &mut [u8]) {
+        let end = b.len() - 4;
+        let crc = CRC32.checksum(&b[..end]);
+        b[end..].copy_from_slice(&crc.to_le_bytes());
     }
 
     #[test]
@@ -529,7 +686,7 @@ mod tests {
             Err(GenomeFileError::Truncated { .. })
         ));
         let mut long = [0u8; 157];
-        long[..156].copy_from_slice(&good);
+        long[..156].copy_from_slice(good.as_slice());
         assert!(matches!(
             GenomeFile::parse(&long),
             Err(GenomeFileError::TrailingBytes {
@@ -541,11 +698,22 @@ mod tests {
         b[0] = b'X';
         assert_eq!(GenomeFile::parse(&b), Err(GenomeFileError::BadMagic));
         let mut b = good;
+        b[4] = 3;
+        recrc(&mut b);
+        assert_eq!(
+            GenomeFile::parse(&b),
+            Err(GenomeFileError::UnsupportedVersion { found: 3 })
+        );
+        // A version 1 body labelled version 2 is too short for version 2.
+        let mut b = good;
         b[4] = 2;
         recrc(&mut b);
         assert_eq!(
             GenomeFile::parse(&b),
-            Err(GenomeFileError::UnsupportedVersion { found: 2 })
+            Err(GenomeFileError::Truncated {
+                needed: 476,
+                found: 156
+            })
         );
         let mut b = good;
         b[40] ^= 0x10;
@@ -606,6 +774,91 @@ mod tests {
                 found: other
             })
         );
+    }
+
+    fn closed_loop_sample() -> Genome {
+        let mut flat = [0.0f32; Feedback::LEN];
+        for (k, w) in flat.iter_mut().enumerate() {
+            *w = (k as f32 - 40.0) * 0.0625;
+        }
+        sample().with_feedback(Feedback::from_flat(&flat)).unwrap()
+    }
+
+    #[test]
+    fn open_loop_genomes_are_still_written_as_version_1() {
+        let g = sample();
+        assert!(!g.is_closed_loop());
+        let b = GenomeFile::emit(&g);
+        assert_eq!(b.len(), GenomeFile::LEN);
+        assert_eq!(&b[4..6], &[1, 0]);
+        // -0.0 weights are no coupling: still version 1.
+        let mut f = Feedback::NONE;
+        f.weights[2][2] = -0.0;
+        let g0 = g.with_feedback(f).unwrap();
+        assert_eq!(GenomeFile::emit(&g0), GenomeFile::emit(&g));
+    }
+
+    #[test]
+    fn closed_loop_genomes_round_trip_as_version_2() {
+        let g = closed_loop_sample();
+        assert!(g.is_closed_loop());
+        let b = GenomeFile::emit(&g);
+        assert_eq!(b.len(), 476);
+        assert_eq!(&b[4..6], &[2, 0]);
+        let back = GenomeFile::parse(&b).unwrap();
+        assert_eq!(back, g);
+        assert_eq!(
+            back.feedback().flat().map(f32::to_bits),
+            g.feedback().flat().map(f32::to_bits)
+        );
+        // The open-loop part is where version 1 has it; only the version differs.
+        let v1 = GenomeFile::emit(&sample());
+        assert_eq!(&b[..4], &v1[..4]);
+        assert_eq!(&b[6..152], &v1[6..152]);
+        // Corruption and bad coupling genes are caught.
+        let mut c = b;
+        c[300] ^= 1;
+        assert!(matches!(
+            GenomeFile::parse(&c),
+            Err(GenomeFileError::BadCrc { .. })
+        ));
+        let mut c = b;
+        c[152 + 4 * 9..152 + 4 * 10].copy_from_slice(&f32::NAN.to_bits().to_le_bytes());
+        recrc(&mut c);
+        let e = GenomeFile::parse(&c).unwrap_err();
+        assert_eq!(e, GenomeFileError::NonFinite { index: 34 + 9 });
+        assert_eq!(
+            std::format!("{e}"),
+            "genome file gene 43 (c1_pitch_rate) is not finite"
+        );
+        let mut long = [0u8; 477];
+        long[..476].copy_from_slice(&b);
+        assert!(matches!(
+            GenomeFile::parse(&long),
+            Err(GenomeFileError::TrailingBytes {
+                expected: 476,
+                found: 477
+            })
+        ));
+        assert!(matches!(
+            GenomeFile::parse(&b[..300]),
+            Err(GenomeFileError::Truncated {
+                needed: 476,
+                found: 300
+            })
+        ));
+    }
+
+    #[test]
+    fn coupling_genes_are_bounded_like_the_others() {
+        let mut f = Feedback::NONE;
+        f.weights[9][7] = 101.0;
+        let e = sample().with_feedback(f).unwrap_err();
+        assert!(
+            matches!(e, GenomeError::OutOfBounds { index: 113, .. }),
+            "{e:?}"
+        );
+        assert!(std::format!("{e}").contains("c9_heading_error"), "{e}");
     }
 
     #[test]

@@ -13,11 +13,16 @@
 //!   "neurons": [[0.0, 0.0, 0.0], "... 10 rows of [w_j1, w_j2, theta_j]"]
 //! }
 //! ```
+//!
+//! A closed-loop genome is `"version": 2` and has one more key, `"feedback"`: 10 rows
+//! (one per output neuron) of the 8 coupling weights, in the input order of
+//! [`crate::sensors`]. An open-loop genome is written as version 1, as before.
 
 use serde::{Deserialize, Serialize};
 
 use crate::genome::{Genome, GenomeFile, GenomeFileError};
 use crate::math::MathBackend;
+use crate::sensors::{Feedback, SENSOR_INPUTS};
 use crate::{GENOME_LEN, NUM_NEURONS};
 
 /// The `format` tag of a JSON genome.
@@ -41,6 +46,9 @@ pub struct GenomeJson {
     pub oscillator: [f32; 4],
     /// `[w_j1, w_j2, θ_j]` for j = 0..9.
     pub neurons: [[f32; 3]; NUM_NEURONS],
+    /// Version 2 only: the sensor coupling weights, `[c_j0 .. c_j7]` for j = 0..9.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feedback: Option<[[f32; SENSOR_INPUTS]; NUM_NEURONS]>,
 }
 
 /// Why a JSON document is not a genome.
@@ -54,6 +62,8 @@ pub enum JsonError {
     UnsupportedVersion(u16),
     /// The values are not a valid genome.
     Invalid(GenomeFileError),
+    /// `feedback` is missing from a version 2 document, or present in a version 1 one.
+    FeedbackVersion(u16),
 }
 
 impl core::fmt::Display for JsonError {
@@ -69,6 +79,15 @@ impl core::fmt::Display for JsonError {
                 GenomeFile::VERSION
             ),
             JsonError::Invalid(e) => write!(f, "genome JSON: {e}"),
+            JsonError::FeedbackVersion(v) => write!(
+                f,
+                "genome JSON: version {v} {} a \"feedback\" key (version 2 has one, version 1 none)",
+                if *v == GenomeFile::VERSION_V2 {
+                    "needs"
+                } else {
+                    "cannot have"
+                }
+            ),
         }
     }
 }
@@ -90,14 +109,20 @@ impl From<&Genome> for GenomeJson {
             *n = g.neuron(j).unwrap_or([0.0; 3]);
         }
         let [[w11, w12], [w21, w22]] = g.omega();
+        let closed = g.is_closed_loop();
         GenomeJson {
             format: FORMAT.to_owned(),
-            version: GenomeFile::VERSION,
+            version: if closed {
+                GenomeFile::VERSION_V2
+            } else {
+                GenomeFile::VERSION
+            },
             layout_id: g.layout_id(),
             backend: g.backend(),
             net_rate_hz: g.net_rate_hz(),
             oscillator: [w11, w12, w21, w22],
             neurons,
+            feedback: closed.then_some(g.feedback().weights),
         }
     }
 }
@@ -108,16 +133,25 @@ impl TryFrom<GenomeJson> for Genome {
         if j.format != FORMAT {
             return Err(JsonError::WrongFormat(j.format));
         }
-        if j.version != GenomeFile::VERSION {
+        if GenomeFile::len_of_version(j.version).is_none() {
             return Err(JsonError::UnsupportedVersion(j.version));
+        }
+        if j.feedback.is_some() != (j.version == GenomeFile::VERSION_V2) {
+            return Err(JsonError::FeedbackVersion(j.version));
         }
         let mut genes = [0.0f32; GENOME_LEN];
         genes[..4].copy_from_slice(&j.oscillator);
         for (k, n) in j.neurons.iter().enumerate() {
             genes[4 + 3 * k..7 + 3 * k].copy_from_slice(n);
         }
-        Genome::new(genes, j.layout_id, j.backend, j.net_rate_hz)
-            .map_err(|e| JsonError::Invalid(e.into()))
+        let g = Genome::new(genes, j.layout_id, j.backend, j.net_rate_hz)
+            .map_err(|e| JsonError::Invalid(e.into()))?;
+        match j.feedback {
+            None => Ok(g),
+            Some(weights) => g
+                .with_feedback(Feedback { weights })
+                .map_err(|e| JsonError::Invalid(e.into())),
+        }
     }
 }
 
@@ -187,6 +221,31 @@ mod tests {
         assert!(matches!(e, JsonError::Invalid(_)), "{e}");
         let e = Genome::from_file_bytes(&[0xff, 0xfe, 0x00]).unwrap_err();
         assert!(e.to_string().contains("UTF-8"), "{e}");
+    }
+
+    #[test]
+    fn closed_loop_json_is_version_2_and_round_trips_bits() {
+        let mut f = Feedback::NONE;
+        for (k, w) in f.weights.iter_mut().flatten().enumerate() {
+            *w = f32::from_bits(0x3d00_0000 + 104_729 * k as u32);
+        }
+        let g = Genome::standing().with_feedback(f).unwrap();
+        let text = g.to_json();
+        assert!(text.contains("\"version\": 2"), "{text}");
+        let back = Genome::from_json(&text).unwrap();
+        assert_eq!(
+            back.feedback().flat().map(f32::to_bits),
+            f.flat().map(f32::to_bits)
+        );
+        assert_eq!(back, g);
+        let open = Genome::standing().to_json();
+        assert!(!open.contains("feedback"), "{open}");
+        // The version and the key must agree.
+        let e = Genome::from_json(&text.replace("\"version\": 2", "\"version\": 1")).unwrap_err();
+        assert!(matches!(e, JsonError::FeedbackVersion(1)), "{e}");
+        let e = Genome::from_json(&open.replace("\"version\": 1", "\"version\": 2")).unwrap_err();
+        assert!(matches!(e, JsonError::FeedbackVersion(2)), "{e}");
+        assert!(e.to_string().contains("needs"), "{e}");
     }
 
     #[test]

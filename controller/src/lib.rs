@@ -9,11 +9,13 @@ pub mod genome;
 pub mod json;
 pub mod layout;
 pub mod math;
+pub mod sensors;
 
 pub use controller::{Controller, ControllerError, INITIAL_ACTIVATION};
-pub use genome::{Genome, GenomeError, GenomeFile, GenomeFileError};
+pub use genome::{Genome, GenomeBytes, GenomeError, GenomeFile, GenomeFileError};
 pub use layout::{BIOLOID_19, BIOLOID_JOINTS, Joint, JointLayout, LayoutError, Side};
 pub use math::MathBackend;
+pub use sensors::{Feedback, SENSOR_INPUTS, Sensors};
 
 /// Output neurons: 9 left/right pairs plus 1 centre joint share 10 neurons (paper, section 3).
 pub const NUM_NEURONS: usize = 10;

@@ -1,0 +1,127 @@
+//! Closed loop: sensor inputs through the coupling weights. Open-loop genomes are
+//! unchanged, bit for bit; the mirror-image robot gets the mirror-image gait.
+
+use controller::{
+    BIOLOID_19, BioloidController, Feedback, Genome, GenomeFile, SENSOR_INPUTS, Sensors,
+};
+
+fn committed(name: &str) -> Genome {
+    let path = format!("{}/../evolve/examples/{name}", env!("CARGO_MANIFEST_DIR"));
+    let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    Genome::from_file_bytes(&bytes).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+/// A varied, deterministic stream of readings: every channel moves, with both signs.
+fn readings(t: u32) -> Sensors {
+    let w = |k: u32| ((t.wrapping_mul(2_654_435_761).wrapping_add(k * 40_503)) >> 16) as i16;
+    Sensors {
+        gyro_raw: [w(1) / 8, w(2) / 8, w(3) / 8],
+        accel_raw: [w(4) / 16, w(5) / 16, 16384 + w(6) / 64],
+        foot_load_raw: [(w(7) as u16) % 2048, (w(8) as u16) % 2048],
+        heading_setpoint_cdeg: w(9) / 4,
+    }
+}
+
+#[test]
+fn version_1_genomes_load_and_give_the_same_targets_bit_for_bit_whatever_the_sensors() {
+    for name in ["walker.json", "fast-walker-5.json"] {
+        let g = committed(name);
+        assert!(!g.is_closed_loop(), "{name}");
+        assert_eq!(GenomeFile::emit(&g).len(), GenomeFile::LEN, "{name}");
+        assert!(!g.to_json().contains("feedback"));
+        let mut open = BioloidController::new(&g, &BIOLOID_19).unwrap();
+        let mut closed = BioloidController::new(&g, &BIOLOID_19).unwrap();
+        closed.set_gyro_bias_raw([12, -7, 3]);
+        for t in 0..300 {
+            let a = *open.step();
+            let b = *closed.step_with(&readings(t));
+            assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits), "{name} step {t}");
+        }
+    }
+}
+
+fn closed_loop_genome() -> Genome {
+    let base = committed("walker.json");
+    let mut f = Feedback::NONE;
+    for (j, row) in f.weights.iter_mut().enumerate() {
+        for (k, w) in row.iter_mut().enumerate() {
+            *w = ((j * SENSOR_INPUTS + k) as f32 * 0.37).sin() * 0.8;
+        }
+    }
+    base.with_feedback(f).unwrap()
+}
+
+#[test]
+fn zero_coupling_weights_give_exactly_the_open_loop_targets() {
+    let g = closed_loop_genome();
+    let zero = g.with_feedback(Feedback::NONE).unwrap();
+    let open = committed("walker.json");
+    let mut a = BioloidController::new(&open, &BIOLOID_19).unwrap();
+    let mut b = BioloidController::new(&zero, &BIOLOID_19).unwrap();
+    let mut c = BioloidController::new(&g, &BIOLOID_19).unwrap();
+    let mut differs = 0;
+    for t in 0..200 {
+        let x = *a.step();
+        let y = *b.step_with(&readings(t));
+        let z = *c.step_with(&readings(t));
+        assert_eq!(x.map(f32::to_bits), y.map(f32::to_bits), "step {t}");
+        differs += usize::from(x != z);
+    }
+    // The same genome with its coupling on does feel the sensors.
+    assert!(differs > 190, "{differs}");
+}
+
+#[test]
+fn mirrored_inputs_give_mirrored_outputs() {
+    let g = closed_loop_genome();
+    let mut right = BioloidController::new(&g, &BIOLOID_19).unwrap();
+    let mut mirror = BioloidController::new(&g, &BIOLOID_19).unwrap();
+    // The mirror robot: the oscillator half a period on (−a) and mirrored readings.
+    let a = right.activation();
+    mirror.set_activation([-a[0], -a[1]]);
+    for t in 0..200 {
+        let s = readings(t);
+        right.step_with(&s);
+        mirror.step_with(&s.mirrored());
+        assert_eq!(
+            right.outputs().map(f32::to_bits),
+            mirror.left_outputs().map(f32::to_bits),
+            "step {t}: the right side of the robot is the left side of its mirror image"
+        );
+        assert_eq!(
+            right.left_outputs().map(f32::to_bits),
+            mirror.outputs().map(f32::to_bits),
+            "step {t}"
+        );
+    }
+}
+
+#[test]
+fn closed_loop_genomes_round_trip_through_both_file_forms() {
+    let g = closed_loop_genome();
+    let bin = GenomeFile::emit(&g);
+    assert_eq!(bin.len(), GenomeFile::LEN_V2);
+    assert_eq!(Genome::from_file_bytes(&bin).unwrap(), g);
+    assert_eq!(Genome::from_json(&g.to_json()).unwrap(), g);
+}
+
+#[test]
+fn the_heading_is_integrated_from_the_yaw_rate() {
+    let g = closed_loop_genome();
+    let mut c = BioloidController::new(&g, &BIOLOID_19).unwrap();
+    c.set_gyro_bias_raw([0, 0, 131]);
+    // 131 LSB per °/s over the bias: 10 °/s for 30 updates of 0.1 s is 30°.
+    let turning = Sensors {
+        gyro_raw: [0, 0, 131 * 11],
+        ..Sensors::LEVEL
+    };
+    for _ in 0..30 {
+        c.step_with(&turning);
+    }
+    let deg = c.yaw_rad().to_degrees();
+    assert!((deg - 30.0).abs() < 1e-3, "{deg}");
+    // Heading error: the setpoint (0) less the yaw.
+    assert!((c.inputs()[7].to_degrees() + 30.0).abs() < 1e-3);
+    c.reset();
+    assert_eq!(c.yaw_rad(), 0.0);
+}
