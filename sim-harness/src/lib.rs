@@ -5,6 +5,7 @@
 pub mod episode;
 pub mod filmstrip;
 pub mod gaits;
+pub mod imu;
 pub mod model;
 pub mod record;
 pub mod rig;
