@@ -460,6 +460,15 @@ where
         )
     }
 
+    /// READ a bus IMU's data block ([`crate::imu`]): sample count, gyro and
+    /// accelerometer in one 14-byte READ.
+    pub fn read_imu(&mut self, id: Id) -> Result<crate::imu::ImuReading, Error<T::Error>> {
+        let mut buf = [0u8; crate::imu::DATA_LEN as usize];
+        self.read(id, crate::imu::DATA_ADDRESS, &mut buf)?;
+        // Fits: `read` filled exactly DATA_LEN bytes.
+        Ok(crate::imu::ImuReading::parse(&buf).unwrap_or_default())
+    }
+
     /// READ one register's value.
     pub fn read_register(&mut self, id: Id, register: &Register) -> Result<u16, Error<T::Error>> {
         register.check_shape()?;

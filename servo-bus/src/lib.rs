@@ -6,6 +6,7 @@
 pub mod bus;
 pub mod decoder;
 pub mod fault;
+pub mod imu;
 pub mod instruction;
 pub mod packet;
 pub mod registers;

@@ -29,12 +29,22 @@ use crate::time::Instant;
 /// The firmware version the virtual servos report.
 pub const FIRMWARE_VERSION: u8 = 24;
 
-/// One servo's control table: 50 bytes plus the hardware error flags the
+/// What kind of device a control table belongs to.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub enum DeviceKind {
+    /// An AX-12A servo ([`crate::registers`]).
+    Ax12,
+    /// A torso IMU on the bus ([`crate::imu`]): read-only sensor data, no motor.
+    Imu,
+}
+
+/// One device's control table: 50 bytes plus the hardware error flags the
 /// plant raises (overload).
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
 pub struct ControlTable {
     bytes: [u8; TABLE_LEN],
     hardware_error: StatusError,
+    kind: DeviceKind,
 }
 
 impl ControlTable {
@@ -44,6 +54,7 @@ impl ControlTable {
         let mut t = ControlTable {
             bytes: [0; TABLE_LEN],
             hardware_error: StatusError::empty(),
+            kind: DeviceKind::Ax12,
         };
         for r in registers::all() {
             if let Some(d) = r.default {
@@ -60,6 +71,35 @@ impl ControlTable {
         t.set(&registers::PRESENT_VOLTAGE, 120);
         t.set(&registers::PRESENT_TEMPERATURE, 32);
         t
+    }
+
+    /// The power-on table of a bus IMU with ID `id` ([`crate::imu`]): level and still.
+    pub fn imu(id: u8) -> ControlTable {
+        let mut t = ControlTable {
+            bytes: [0; TABLE_LEN],
+            hardware_error: StatusError::empty(),
+            kind: DeviceKind::Imu,
+        };
+        for r in crate::imu::TABLE.iter() {
+            if let Some(d) = r.default {
+                t.set(r, d);
+            }
+        }
+        t.set(&crate::imu::ID, u16::from(id));
+        t
+    }
+
+    /// The device this table belongs to.
+    pub fn kind(&self) -> DeviceKind {
+        self.kind
+    }
+
+    /// Puts a sample into an IMU's data registers; does nothing to a servo's table.
+    pub fn set_imu_reading(&mut self, reading: &crate::imu::ImuReading) {
+        if self.kind == DeviceKind::Imu {
+            let at = usize::from(crate::imu::DATA_ADDRESS);
+            self.bytes[at..].copy_from_slice(&reading.emit());
+        }
     }
 
     /// The raw bytes, addresses 0–49.
@@ -113,6 +153,10 @@ impl ControlTable {
     /// voltage outside the limits, temperature above its limit, and the plant's.
     pub fn state_error(&self) -> StatusError {
         let mut e = self.hardware_error;
+        if self.kind == DeviceKind::Imu {
+            // No voltage or temperature registers to judge.
+            return e;
+        }
         let v = self.get(&registers::PRESENT_VOLTAGE);
         if v < self.get(&registers::MIN_VOLTAGE_LIMIT)
             || v > self.get(&registers::MAX_VOLTAGE_LIMIT)
@@ -135,6 +179,19 @@ impl ControlTable {
         }
         let mut next = *self;
         next.bytes[start..end].copy_from_slice(data);
+        if self.kind == DeviceKind::Imu {
+            // Only the common set-up registers are writable; there is no Lock.
+            for a in start..end {
+                let Some(reg) = crate::imu::containing(a as u8) else {
+                    return StatusError::RANGE;
+                };
+                if !reg.is_writable() || reg.check_range(next.get(reg)).is_err() {
+                    return StatusError::RANGE;
+                }
+            }
+            *self = next;
+            return StatusError::empty();
+        }
         let locked = self.get(&registers::LOCK) != 0;
         for a in start..end {
             // Fits: a < TABLE_LEN = 50.
@@ -207,6 +264,9 @@ impl<const N: usize> LinearPlant<N> {
 impl<const N: usize> ServoPlant for LinearPlant<N> {
     fn advance(&mut self, servos: &mut [ControlTable], dt: Duration) {
         for (table, slot) in servos.iter_mut().zip(self.positions.iter_mut()) {
+            if table.kind() != DeviceKind::Ax12 {
+                continue;
+            }
             let present = f32::from(table.get(&registers::PRESENT_POSITION));
             // A host cannot write Present Position, so a mismatch means a
             // RESET or a plant swap; follow the table then.
@@ -353,6 +413,25 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
             requests: 0,
             line_baud: None,
         })
+    }
+
+    /// Adds a bus IMU ([`crate::imu`]) with this ID, after the servos. Its data
+    /// registers are the plant's to fill ([`ControlTable::set_imu_reading`]); a plant
+    /// that moves servos leaves them alone.
+    pub fn add_imu(&mut self, id: u8) -> Result<(), VirtualBusError> {
+        if id > Id::MAX_SERVO {
+            return Err(VirtualBusError::InvalidId(id));
+        }
+        if self.index_of(id).is_some() {
+            return Err(VirtualBusError::Duplicate(id));
+        }
+        self.tables
+            .push(ControlTable::imu(id))
+            .map_err(|_| VirtualBusError::TooMany)?;
+        self.extra
+            .push(Extra::default())
+            .map_err(|_| VirtualBusError::TooMany)?;
+        Ok(())
     }
 
     /// Sets the fault injection and reseeds its generator.
@@ -638,7 +717,10 @@ impl<P: ServoPlant, const N: usize> VirtualBus<P, N> {
             },
             Instruction::Reset => {
                 // The reply still comes from the old ID (see handle_frame).
-                *table = ControlTable::factory(1);
+                *table = match table.kind {
+                    DeviceKind::Ax12 => ControlTable::factory(1),
+                    DeviceKind::Imu => ControlTable::imu(crate::imu::DEFAULT_ID),
+                };
                 self.extra[i].registered = None;
                 StatusError::empty()
             }
@@ -786,6 +868,96 @@ mod tests {
         assert_eq!(reply, [0xFF, 0xFF, 0x01, 0x02, 0x00, 0xFC]);
         assert_eq!(request(&mut vb, 0xFE, Instruction::Action), [0u8; 0]);
         assert_eq!(vb.servo(1).unwrap().get(&registers::GOAL_POSITION), 500);
+    }
+
+    #[test]
+    fn the_bus_imu_answers_ping_read_and_errors_like_a_servo() {
+        use crate::imu::{self, ImuReading};
+        let mut vb = bus(&[1, 2]);
+        vb.add_imu(imu::DEFAULT_ID).unwrap();
+        assert_eq!(vb.add_imu(2), Err(VirtualBusError::Duplicate(2)));
+        assert_eq!(vb.add_imu(254), Err(VirtualBusError::InvalidId(254)));
+        // PING: an empty status, as a servo's.
+        assert_eq!(
+            request(&mut vb, 100, Instruction::Ping),
+            [0xFF, 0xFF, 100, 0x02, 0x00, 0xFF - 100 - 2]
+        );
+        // The model number says what it is.
+        let reply = request(
+            &mut vb,
+            100,
+            Instruction::Read {
+                address: 0,
+                count: 2,
+            },
+        );
+        assert_eq!(&reply[5..7], &[0x50, 0x60]);
+        let sample = ImuReading {
+            sample_count: 7,
+            gyro_raw: [-131, 0, 1310],
+            accel_raw: [12, -34, 16384],
+        };
+        vb.servo_mut(100).unwrap().set_imu_reading(&sample);
+        // The servos' plant runs and leaves the IMU's registers alone.
+        vb.advance_to(Instant::ZERO + Duration::from_millis(50));
+        let reply = request(
+            &mut vb,
+            100,
+            Instruction::Read {
+                address: imu::DATA_ADDRESS,
+                count: imu::DATA_LEN,
+            },
+        );
+        assert_eq!(error_of(&reply), StatusError::empty());
+        assert_eq!(ImuReading::parse(&reply[5..5 + 14]), Some(sample));
+        // Its data is read only, and its table ends where a servo's does.
+        let e = request(
+            &mut vb,
+            100,
+            Instruction::Write {
+                address: 38,
+                data: &[0, 0],
+            },
+        );
+        assert_eq!(error_of(&e), StatusError::RANGE);
+        let e = request(
+            &mut vb,
+            100,
+            Instruction::Read {
+                address: 45,
+                count: 6,
+            },
+        );
+        assert_eq!(error_of(&e), StatusError::RANGE);
+        // Nothing a servo has beyond the common registers: no Torque Enable to write.
+        let e = request(
+            &mut vb,
+            100,
+            Instruction::Write {
+                address: 24,
+                data: &[1],
+            },
+        );
+        assert_eq!(error_of(&e), StatusError::RANGE);
+        // Its ID is set like a servo's, and RESET brings it back to 100, still an IMU.
+        let ok = request(
+            &mut vb,
+            100,
+            Instruction::Write {
+                address: 3,
+                data: &[101],
+            },
+        );
+        assert_eq!(error_of(&ok), StatusError::empty());
+        assert!(request(&mut vb, 100, Instruction::Ping).is_empty());
+        assert_eq!(request(&mut vb, 101, Instruction::Ping).len(), 6);
+        request(&mut vb, 101, Instruction::Reset);
+        let t = vb.servo(100).unwrap();
+        assert_eq!(t.kind(), DeviceKind::Imu);
+        assert_eq!(t.get(&imu::ACCEL_Z), 16384);
+        // The servos next to it still work.
+        assert_eq!(vb.servo(1).unwrap().kind(), DeviceKind::Ax12);
+        assert_eq!(request(&mut vb, 1, Instruction::Ping).len(), 6);
     }
 
     #[test]
