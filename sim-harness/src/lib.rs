@@ -8,6 +8,7 @@ pub mod figures;
 pub mod filmstrip;
 pub mod gaits;
 pub mod gear;
+pub mod imu;
 pub mod model;
 #[cfg(feature = "mujoco")]
 pub mod mujoco;
