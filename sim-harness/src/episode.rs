@@ -9,8 +9,10 @@ use rand_core::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use crate::engine::{Engine, build_engine};
+use crate::imu::ImuSpec;
 use crate::model::RobotModel;
 use crate::record::{Frame, PushEvent, Recording};
+use crate::sensing::{SensorRig, heading_setpoint_cdeg};
 use crate::servo::Ax12Params;
 use crate::world::{RoughFloor, SimConfig, WorldError};
 
@@ -54,6 +56,9 @@ pub struct NoiseConfig {
     pub backlash_spread: f32,
     /// Rough floor amplitude (m) and cell size (m); `None` is flat.
     pub rough_floor: Option<(f32, f32)>,
+    /// The torso IMU's noise, bias and drift (used by closed-loop genomes only):
+    /// [`ImuSpec::ideal`] without noise, the MPU-6050's datasheet figures with it.
+    pub imu: ImuSpec,
 }
 
 impl NoiseConfig {
@@ -66,6 +71,7 @@ impl NoiseConfig {
             servo_spread: 0.0,
             backlash_spread: 0.0,
             rough_floor: None,
+            imu: ImuSpec::ideal(),
         }
     }
 
@@ -81,6 +87,7 @@ impl NoiseConfig {
             servo_spread: 0.05,
             backlash_spread: 0.2,
             rough_floor: None,
+            imu: ImuSpec::mpu6050(),
         }
     }
 
@@ -94,6 +101,7 @@ impl NoiseConfig {
             servo_spread: 0.1,
             backlash_spread: 0.3,
             rough_floor: Some((0.002, 0.05)),
+            imu: ImuSpec::mpu6050(),
         }
     }
 
@@ -189,6 +197,9 @@ pub struct EpisodeConfig {
     pub settle_s: f64,
     /// Abort thresholds.
     pub abort: AbortThresholds,
+    /// The heading setpoint of a closed-loop genome over the run: `(from_s, degrees)`
+    /// steps in run time, 0° before the first (counterclockwise seen from above).
+    pub heading_schedule_deg: Vec<(f64, f32)>,
 }
 
 impl Default for EpisodeConfig {
@@ -199,6 +210,7 @@ impl Default for EpisodeConfig {
             duration_s: 20.0,
             settle_s: 1.0,
             abort: AbortThresholds::default(),
+            heading_schedule_deg: Vec::new(),
         }
     }
 }
@@ -393,7 +405,13 @@ pub struct Episode {
     wall_s: f64,
     recording: Option<(u64, Recording)>,
     profile: Option<Profile>,
+    /// The IMU and loads, for a closed-loop genome only (an open-loop episode is as it
+    /// was, bit for bit, and pays nothing for them).
+    sensors: Option<SensorRig>,
 }
+
+/// The random stream of the torso IMU's bias and noise.
+const IMU_STREAM: u64 = 5;
 
 /// Draws a uniform number in [0, 1).
 fn uniform(rng: &mut ChaCha8Rng) -> f32 {
@@ -431,6 +449,10 @@ impl Episode {
         let run_steps = (cfg.duration_s / dt).round() as u64;
         let pushes = Pushes::new(&cfg.noise, seed, dt, settle_steps);
         let net_period_s = f64::from(controller.update_period_s());
+        let sensors = controller.is_closed_loop().then(|| {
+            let torso = RobotModel::bioloid().root_link();
+            SensorRig::new(cfg.noise.imu, stream(seed, IMU_STREAM).next_u64(), torso)
+        });
         Ok(Episode {
             world,
             controller,
@@ -449,7 +471,18 @@ impl Episode {
             wall_s: 0.0,
             recording: None,
             profile: None,
+            sensors,
         })
+    }
+
+    /// The sensor rig of a closed-loop episode.
+    pub fn sensors(&self) -> Option<&SensorRig> {
+        self.sensors.as_ref()
+    }
+
+    /// The controller.
+    pub fn controller(&self) -> &BioloidController {
+        &self.controller
     }
 
     /// Records link poses every `every_s` (rounded to whole steps) from now on.
@@ -528,7 +561,15 @@ impl Episode {
         let t0 = self.profile.map(|_| Instant::now());
         if self.phase == Phase::Run && self.run_step >= self.next_net_update {
             let tc = self.profile.map(|_| Instant::now());
-            let targets: [f32; BIOLOID_JOINTS] = *self.controller.step();
+            let targets: [f32; BIOLOID_JOINTS] = match &self.sensors {
+                Some(rig) => {
+                    let t = self.run_step as f64 * f64::from(self.world.dt_s());
+                    let heading = heading_setpoint_cdeg(&self.cfg.heading_schedule_deg, t);
+                    let readings = rig.read(self.world.as_ref(), heading);
+                    *self.controller.step_with(&readings)
+                }
+                None => *self.controller.step(),
+            };
             if let (Some(p), Some(tc)) = (self.profile.as_mut(), tc) {
                 p.controller_s += tc.elapsed().as_secs_f64();
             }
@@ -560,6 +601,9 @@ impl Episode {
         if let (Some(p), Some(tw)) = (self.profile.as_mut(), tw) {
             p.world_s += tw.elapsed().as_secs_f64();
         }
+        if let Some(rig) = self.sensors.as_mut() {
+            rig.update(self.world.as_ref(), self.phase == Phase::Settle);
+        }
         match self.phase {
             Phase::Settle => {
                 if self.world.steps() >= self.settle_steps {
@@ -587,6 +631,9 @@ impl Episode {
     }
 
     fn start_run(&mut self) {
+        if let Some(rig) = &self.sensors {
+            self.controller.set_gyro_bias_raw(rig.gyro_bias_raw());
+        }
         self.odometry.start(self.world.as_ref());
         if let Some((_, r)) = self.recording.as_mut() {
             r.run_start_s = Some(self.world.time_s());

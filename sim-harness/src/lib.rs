@@ -16,6 +16,7 @@ pub mod oscillator_plot;
 pub mod randomize;
 pub mod record;
 pub mod rig;
+pub mod sensing;
 pub mod serve;
 pub mod servo;
 pub mod transfer;
