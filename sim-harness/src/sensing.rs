@@ -144,13 +144,14 @@ impl SensorRig {
     }
 }
 
-/// The heading setpoint at run time `t_s` of a schedule of `(from_s, degrees)` steps
-/// (0° before the first), in centidegrees, saturated to ±327°.
+/// The heading setpoint at run time `t_s` of a schedule of `(from_s, degrees)` steps in
+/// time order (0° before the first; of steps out of order the last one listed that has
+/// begun wins), in centidegrees, saturated to ±327°.
 pub fn heading_setpoint_cdeg(schedule: &[(f64, f32)], t_s: f64) -> i16 {
     let deg = schedule
         .iter()
-        .filter(|(from, _)| *from <= t_s)
-        .last()
+        .rev()
+        .find(|(from, _)| *from <= t_s)
         .map_or(0.0, |(_, d)| *d);
     (deg * 100.0).round().clamp(-32_700.0, 32_700.0) as i16
 }
