@@ -740,7 +740,10 @@ fn cmd_serve(a: ServeArgs) -> Result<ExitCode> {
     if plant.num_servos() != ids.len() {
         bail!("the robot has {} servos, not 19", plant.num_servos());
     }
-    let bus = VirtualBus::new(&ids, plant).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut bus = VirtualBus::new(&ids, plant).map_err(|e| anyhow::anyhow!("{e}"))?;
+    // The torso IMU, a device on the same bus (servo_bus::imu).
+    bus.add_imu(servo_bus::imu::DEFAULT_ID)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
     let mut emu = match Emulator::open(bus) {
         Ok(e) => e,
         Err(e) => {

@@ -2,6 +2,9 @@
 //! [`crate::World`]'s, so a host player (`play`) drives the physics through real packets.
 //!
 //! # What the bus does to the robot
+//! The torso IMU answers on the same bus as a device of its own ([`servo_bus::imu`], ID
+//! 100 in `sim-harness serve`): every table after the servos' gets its latest sample.
+//!
 //! At every [`ServoPlant::advance`] the control tables' commands (Goal Position, Moving
 //! Speed, Torque Enable, CW/CCW Compliance Margin and Slope, Punch, Torque Limit) are copied
 //! into the servos' [`Ax12Registers`](crate::Ax12Registers), the physics runs in whole steps
@@ -43,6 +46,7 @@ use core::time::Duration;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use rand_core::Rng;
 use servo_bus::registers;
 use servo_bus::virtual_bus::{ControlTable, ServoPlant};
 
@@ -50,6 +54,7 @@ use crate::engine::Engine;
 use crate::episode::{
     AbortReason, EpisodeConfig, Metrics, Odometry, Pushes, SimError, build_world, validate,
 };
+use crate::sensing::SensorRig;
 
 /// How long the bus keeps answering after every servo's torque went off, bus time.
 pub const LINGER: Duration = Duration::from_millis(500);
@@ -127,7 +132,12 @@ pub struct SimPlant {
     ended_bus_s: f64,
     done: Option<Arc<AtomicBool>>,
     longest_gap: Duration,
+    /// The torso IMU, answering on the bus as a device of its own (`servo_bus::imu`).
+    sensors: SensorRig,
 }
+
+/// The random stream of the served robot's IMU (as [`crate::Episode`]'s).
+const IMU_STREAM: u64 = 5;
 
 impl SimPlant {
     /// A robot for the episode settings `cfg` and noise `seed` (servo spread, floor, pushes
@@ -152,6 +162,8 @@ impl SimPlant {
         }
         let (world, sim) = build_world(cfg, seed)?;
         let dt = f64::from(sim.dt_s);
+        let torso = crate::model::RobotModel::bioloid().root_link();
+        let imu_seed = crate::episode::stream(seed, IMU_STREAM).next_u64();
         Ok(SimPlant {
             world,
             cfg: EpisodeConfig { sim, ..cfg.clone() },
@@ -173,6 +185,7 @@ impl SimPlant {
             ended_bus_s: 0.0,
             done: None,
             longest_gap: Duration::ZERO,
+            sensors: SensorRig::new(cfg.noise.imu, imu_seed, torso),
         })
     }
 
@@ -324,6 +337,8 @@ impl SimPlant {
             }
         }
         self.world.step();
+        // The player measures the gyro's bias itself, standing still, as on a robot.
+        self.sensors.update(self.world.as_ref(), false);
         if self.phase == ServePhase::Run {
             self.run_step += 1;
             self.check_abort();
@@ -396,6 +411,15 @@ impl ServoPlant for SimPlant {
             self.step();
         }
         self.give_present(tables);
+        let s = self.sensors.imu().sample();
+        let reading = servo_bus::imu::ImuReading {
+            sample_count: s.count,
+            gyro_raw: s.gyro_raw,
+            accel_raw: s.accel_raw,
+        };
+        for t in servos[n..].iter_mut() {
+            t.set_imu_reading(&reading);
+        }
     }
 }
 
@@ -435,6 +459,24 @@ mod tests {
         assert!(t.iter().all(|t| t.get(&registers::PRESENT_POSITION) == 512));
         assert_eq!(t[0].get(&registers::PRESENT_VOLTAGE), 120);
         assert_eq!(p.metrics(), None);
+    }
+
+    #[test]
+    fn the_imu_after_the_servos_reads_the_standing_torso() {
+        let mut p = plant(1.0, None);
+        let mut t = tables();
+        t.push(ControlTable::imu(servo_bus::imu::DEFAULT_ID));
+        torque_on(&mut t[..19]);
+        p.advance(&mut t, Duration::ZERO);
+        p.advance(&mut t, Duration::from_millis(1000));
+        let imu = &t[19];
+        // 100 samples a second, and a level, still torso: about 1 g up, no rotation.
+        let count = imu.get(&servo_bus::imu::SAMPLE_COUNT);
+        assert!((99..=101).contains(&count), "{count}");
+        let z = imu.get(&servo_bus::imu::ACCEL_Z) as i16;
+        assert!((15_800..=16_900).contains(&z), "accel z {z}");
+        // The servos' tables are still the servos'.
+        assert_eq!(t[0].get(&registers::MODEL_NUMBER), 12);
     }
 
     #[test]
