@@ -134,14 +134,14 @@ pub(crate) fn cmd_transfer(a: TransferArgs) -> Result<ExitCode> {
     } else {
         print!("{md}");
         println!(
-            "verdict: {} (seeds {}..{}, {} s)",
+            "verdict: {} (seeds {} to {}, {} s)",
             if matrix.passed {
                 "every judged row met its target"
             } else {
                 "a judged row missed its target"
             },
             a.first_seed,
-            a.first_seed + a.seeds,
+            a.first_seed + (a.seeds - 1),
             a.seconds
         );
     }
