@@ -66,12 +66,6 @@ const TAG_ERROR: mpi::Tag = 4;
 /// long wait; 0.25 ms is nothing against an episode and costs no measurable CPU.
 const MAX_POLL_SLEEP: Duration = Duration::from_micros(250);
 
-/// Test-only fault injection, read by workers: `RANK:BATCH:exit` or `RANK:BATCH:hang`
-/// makes worker `RANK`, on receiving its `BATCH`-th batch (from 1), exit without
-/// finalising MPI or stop answering for good. Used by `tests/mpi.rs`.
-#[doc(hidden)]
-pub const FAULT_ENV: &str = "EVOLVE_MPI_TEST_FAULT";
-
 /// Why the MPI backend cannot go on.
 #[derive(Debug, Clone, PartialEq)]
 pub enum MpiError {
@@ -217,17 +211,22 @@ pub fn encode_jobs(jobs: &[Job]) -> Vec<u8> {
     out
 }
 
-/// The jobs [`encode_jobs`] wrote; refused if the length is not a multiple of
-/// [`JOB_BYTES`] or a flag byte has unknown bits.
-pub fn decode_jobs(bytes: &[u8]) -> Result<Vec<Job>, WireError> {
-    let chunks = bytes.chunks_exact(JOB_BYTES);
+/// `bytes` as whole records of `record` bytes; refused if a part of one is left over.
+fn records(bytes: &[u8], record: usize) -> Result<std::slice::ChunksExact<'_, u8>, WireError> {
+    let chunks = bytes.chunks_exact(record);
     if !chunks.remainder().is_empty() {
         return Err(WireError::Length {
             len: bytes.len(),
-            record: JOB_BYTES,
+            record,
         });
     }
-    chunks
+    Ok(chunks)
+}
+
+/// The jobs [`encode_jobs`] wrote; refused if the length is not a multiple of
+/// [`JOB_BYTES`] or a flag byte has unknown bits.
+pub fn decode_jobs(bytes: &[u8]) -> Result<Vec<Job>, WireError> {
+    records(bytes, JOB_BYTES)?
         .enumerate()
         .map(|(i, c)| {
             let mut genes = [0.0f32; GENOME_LEN];
@@ -275,14 +274,7 @@ pub fn encode_outcomes(outcomes: &[Outcome]) -> Vec<u8> {
 /// The outcomes [`encode_outcomes`] wrote; refused if the length is not a multiple of
 /// [`OUTCOME_BYTES`] or a flag byte has unknown bits.
 pub fn decode_outcomes(bytes: &[u8]) -> Result<Vec<Outcome>, WireError> {
-    let chunks = bytes.chunks_exact(OUTCOME_BYTES);
-    if !chunks.remainder().is_empty() {
-        return Err(WireError::Length {
-            len: bytes.len(),
-            record: OUTCOME_BYTES,
-        });
-    }
-    chunks
+    records(bytes, OUTCOME_BYTES)?
         .enumerate()
         .map(|(i, c)| {
             let f = |k: usize| f64::from_bits(u64_le(&c[k * 8..k * 8 + 8]));
@@ -494,6 +486,24 @@ impl Mpi {
     /// says stop. `threads` overrides the configuration's `run.threads` (0 = one per
     /// core). Returns `Ok(false)` if rank 0 had no run to start (it reports why).
     pub fn serve(self, threads: Option<usize>) -> Result<bool, MpiError> {
+        self.serve_with(threads, None)
+    }
+
+    /// [`Mpi::serve`], with `fault` injected on its rank (test feature `mpi-test-faults`).
+    #[cfg(feature = "mpi-test-faults")]
+    pub fn serve_with_fault(
+        self,
+        threads: Option<usize>,
+        fault: Option<InjectedFault>,
+    ) -> Result<bool, MpiError> {
+        self.serve_with(threads, fault)
+    }
+
+    fn serve_with(
+        self,
+        threads: Option<usize>,
+        fault: Option<InjectedFault>,
+    ) -> Result<bool, MpiError> {
         let world = self.world();
         let root = world.process_at_rank(0);
         let mut len = 0u64;
@@ -525,7 +535,6 @@ impl Mpi {
                 None
             }
         };
-        let fault = Fault::from_env(world.rank());
         if let Some(ev) = &evaluator {
             let mut hello = Vec::with_capacity(RESULT_HEADER_BYTES);
             hello.extend_from_slice(&thread_count(ev).to_le_bytes());
@@ -545,13 +554,15 @@ impl Mpi {
                 TAG_STOP => return Ok(true),
                 TAG_WORK => {
                     batches += 1;
-                    fault.strike(batches);
+                    if let Some(f) = &fault {
+                        f.strike(world.rank(), batches);
+                    }
                     let Some(ev) = &evaluator else {
                         fail("no evaluator".into());
                         continue;
                     };
                     let result = decode_jobs(&bytes)
-                        .map_err(|e| EvalError::Backend(format!("bad batch: {e}")))
+                        .map_err(|e| EvalError::Mpi(format!("bad batch: {e}")))
                         .and_then(|jobs| ev.evaluate(&jobs));
                     match result {
                         Ok(outcomes) => {
@@ -612,31 +623,90 @@ fn parse_result(rank: i32, bytes: &[u8]) -> Result<(usize, Vec<Outcome>), MpiErr
     Ok((threads.max(1), outcomes))
 }
 
-/// The test-only fault of this worker ([`FAULT_ENV`]).
-struct Fault(Option<(u64, bool)>);
+/// A fault a worker injects into itself, for the tests of the fault paths
+/// (`tests/mpi.rs`): worker `rank`, on receiving its `batch`-th batch (from 1), exits
+/// without finalising MPI (`hang = false`) or stops answering for good (`hang = true`).
+/// Only in builds with the test feature `mpi-test-faults`; the binary takes it as the
+/// hidden option `--mpi-test-fault RANK:BATCH:exit|hang`.
+#[cfg(feature = "mpi-test-faults")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct InjectedFault {
+    /// The worker rank that fails.
+    pub rank: i32,
+    /// The batch it fails on, from 1.
+    pub batch: u64,
+    /// Hang instead of exiting.
+    pub hang: bool,
+}
 
-impl Fault {
-    fn from_env(rank: i32) -> Fault {
-        let spec = std::env::var(FAULT_ENV).unwrap_or_default();
+/// An [`InjectedFault`] spec that is not `RANK:BATCH:exit` or `RANK:BATCH:hang`.
+#[cfg(feature = "mpi-test-faults")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BadFaultSpec;
+
+#[cfg(feature = "mpi-test-faults")]
+impl fmt::Display for BadFaultSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("expected RANK:BATCH:exit or RANK:BATCH:hang")
+    }
+}
+
+#[cfg(feature = "mpi-test-faults")]
+impl std::error::Error for BadFaultSpec {}
+
+#[cfg(feature = "mpi-test-faults")]
+impl std::str::FromStr for InjectedFault {
+    type Err = BadFaultSpec;
+
+    fn from_str(spec: &str) -> Result<InjectedFault, BadFaultSpec> {
         let mut it = spec.split(':');
-        let (Some(r), Some(b), Some(kind)) = (it.next(), it.next(), it.next()) else {
-            return Fault(None);
+        let (Some(r), Some(b), Some(kind), None) = (it.next(), it.next(), it.next(), it.next())
+        else {
+            return Err(BadFaultSpec);
         };
-        match (r.parse::<i32>(), b.parse::<u64>(), kind) {
-            (Ok(r), Ok(b), "exit") if r == rank => Fault(Some((b, false))),
-            (Ok(r), Ok(b), "hang") if r == rank => Fault(Some((b, true))),
-            _ => Fault(None),
+        let hang = match kind {
+            "exit" => false,
+            "hang" => true,
+            _ => return Err(BadFaultSpec),
+        };
+        Ok(InjectedFault {
+            rank: r.parse().map_err(|_| BadFaultSpec)?,
+            batch: b.parse().map_err(|_| BadFaultSpec)?,
+            hang,
+        })
+    }
+}
+
+/// Without the test feature no fault can be injected: the worker loop's fault is an
+/// `Option` of an empty type, always `None`.
+#[cfg(not(feature = "mpi-test-faults"))]
+type InjectedFault = std::convert::Infallible;
+
+/// What a worker does with its injected fault on each batch.
+trait Strike {
+    /// Fails here if this is the fault's rank and batch.
+    fn strike(&self, rank: i32, batch: u64);
+}
+
+#[cfg(feature = "mpi-test-faults")]
+impl Strike for InjectedFault {
+    fn strike(&self, rank: i32, batch: u64) {
+        if rank != self.rank || batch != self.batch {
+            return;
+        }
+        if !self.hang {
+            std::process::exit(9);
+        }
+        loop {
+            std::thread::sleep(Duration::from_secs(3600));
         }
     }
+}
 
-    fn strike(&self, batch: u64) {
-        match self.0 {
-            Some((b, false)) if b == batch => std::process::exit(9),
-            Some((b, true)) if b == batch => loop {
-                std::thread::sleep(Duration::from_secs(3600));
-            },
-            _ => {}
-        }
+#[cfg(not(feature = "mpi-test-faults"))]
+impl Strike for InjectedFault {
+    fn strike(&self, _: i32, _: u64) {
+        match *self {}
     }
 }
 
@@ -834,13 +904,13 @@ impl Evaluator for MpiEvaluator {
             return local.evaluate(jobs);
         }
         if let Some(e) = self.fault() {
-            return Err(EvalError::Backend(e.to_string()));
+            return Err(EvalError::Mpi(e.to_string()));
         }
         let mut st = self.state.borrow_mut();
         self.run_jobs(&mut st, jobs).map_err(|e| {
             let msg = e.to_string();
             *self.fault.borrow_mut() = Some(e);
-            EvalError::Backend(msg)
+            EvalError::Mpi(msg)
         })
     }
 }
