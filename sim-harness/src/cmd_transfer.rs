@@ -127,21 +127,22 @@ pub(crate) fn cmd_transfer(a: TransferArgs) -> Result<ExitCode> {
             matrix
                 .draw_png(tmp, &title)
                 .map_err(|e| anyhow::anyhow!("cannot draw {}: {e}", p.display()))
-        })?;
+        })
+        .with_context(|| format!("cannot write {}", p.display()))?;
     }
     if a.json {
         println!("{json}");
     } else {
         print!("{md}");
         println!(
-            "verdict: {} (seeds {}..{}, {} s)",
+            "verdict: {} (seeds {} to {}, {} s)",
             if matrix.passed {
                 "every judged row met its target"
             } else {
                 "a judged row missed its target"
             },
             a.first_seed,
-            a.first_seed + a.seeds,
+            a.first_seed + (a.seeds - 1),
             a.seconds
         );
     }
