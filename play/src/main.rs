@@ -11,7 +11,7 @@ use clap::{Args, Parser};
 use controller::{BIOLOID_19, Controller, Genome};
 use play::{PlayConfig, PlayError, Played, ThreadSleep, csv_row, exit_code};
 use serde_json::json;
-use servo_bus::cli::{EXIT_OPEN, LinkArgs, bus_failure};
+use servo_bus::cli::{Failure, LinkArgs, bus_failure};
 use servo_bus::startup::{Profile, StartupError};
 use supervisor::{Event, Sample, StopReason};
 
@@ -181,10 +181,7 @@ fn run(cli: &Cli) -> Result<(), Failure> {
         Some(path) => Some(CsvLog::create(path)?),
         None => None,
     };
-    let mut bus = cli
-        .link
-        .open()
-        .map_err(|e| Failure::new(EXIT_OPEN, e.to_string()))?;
+    let mut bus = cli.link.open()?;
     let stop = Arc::new(AtomicBool::new(false));
     let flag = Arc::clone(&stop);
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
@@ -396,41 +393,9 @@ impl CsvLog {
     }
 }
 
-/// An error with the exit status it maps to.
-struct Failure {
-    code: u8,
-    /// Empty when the command has already said why.
-    message: String,
-}
-
-impl Failure {
-    fn new(code: u8, message: impl Into<String>) -> Failure {
-        Failure {
-            code,
-            message: message.into(),
-        }
-    }
-
-    /// An exit status whose reason is already printed.
-    fn quiet(code: u8) -> Failure {
-        Failure::new(code, String::new())
-    }
-}
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match run(&cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(f) if f.message.is_empty() => ExitCode::from(f.code),
-        Err(f) => {
-            if cli.json {
-                println!("{}", json!({ "error": f.message, "exit": f.code }));
-            } else {
-                eprintln!("play: {}", f.message);
-            }
-            ExitCode::from(f.code)
-        }
-    }
+    servo_bus::cli::exit("play", cli.json, run(&cli))
 }
 
 #[cfg(test)]

@@ -84,3 +84,62 @@ pub fn bus_failure(e: &Error<std::io::Error>) -> (u8, String) {
     };
     (code, message)
 }
+
+/// A command-line tool's error, with the exit status it maps to.
+#[derive(Debug)]
+pub struct Failure {
+    /// The exit status.
+    pub code: u8,
+    /// What went wrong; empty when the tool has already said why.
+    pub message: String,
+}
+
+impl Failure {
+    /// A failure with its message.
+    pub fn new(code: u8, message: impl Into<String>) -> Failure {
+        Failure {
+            code,
+            message: message.into(),
+        }
+    }
+
+    /// An exit status whose reason is already printed.
+    pub fn quiet(code: u8) -> Failure {
+        Failure::new(code, String::new())
+    }
+}
+
+impl From<OpenError> for Failure {
+    fn from(e: OpenError) -> Failure {
+        Failure::new(EXIT_OPEN, e.to_string())
+    }
+}
+
+impl From<Error<std::io::Error>> for Failure {
+    fn from(e: Error<std::io::Error>) -> Failure {
+        let (code, message) = bus_failure(&e);
+        Failure::new(code, message)
+    }
+}
+
+/// The exit of a tool named `tool`: success, or the failure's status with its message
+/// (unless empty) as `{"error", "exit"}` JSON on stdout when `json`, else as
+/// `tool: message` on stderr.
+pub fn exit(tool: &str, json: bool, result: Result<(), Failure>) -> std::process::ExitCode {
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(f) => {
+            if !f.message.is_empty() {
+                if json {
+                    println!(
+                        "{}",
+                        serde_json::json!({ "error": f.message, "exit": f.code })
+                    );
+                } else {
+                    eprintln!("{tool}: {}", f.message);
+                }
+            }
+            std::process::ExitCode::from(f.code)
+        }
+    }
+}

@@ -8,10 +8,10 @@ use std::time::Duration;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use serde_json::json;
-use servo_bus::cli::LinkArgs;
+use servo_bus::cli::{Failure, LinkArgs};
 use servo_bus::emulator::Emulator;
 use servo_bus::registers::{self, PositionTicks, Register};
-use servo_bus::serial::{OpenError, SerialBus};
+use servo_bus::serial::SerialBus;
 use servo_bus::virtual_bus::Faults;
 use servo_bus::{Config, Error, Id, ServoState};
 
@@ -165,47 +165,13 @@ enum OnOff {
     Off,
 }
 
-/// An error with the exit status it maps to.
-struct Failure {
-    code: u8,
-    /// Empty when the command has already said why.
-    message: String,
-}
-
-impl Failure {
-    fn new(code: u8, message: impl Into<String>) -> Failure {
-        Failure {
-            code,
-            message: message.into(),
-        }
-    }
-}
-
-impl From<OpenError> for Failure {
-    fn from(e: OpenError) -> Failure {
-        Failure::new(servo_bus::cli::EXIT_OPEN, e.to_string())
-    }
-}
-
 fn bus_failure(e: Error<std::io::Error>) -> Failure {
-    let (code, message) = servo_bus::cli::bus_failure(&e);
-    Failure::new(code, message)
+    Failure::from(e)
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match run(&cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(f) if f.message.is_empty() => ExitCode::from(f.code),
-        Err(f) => {
-            if cli.json {
-                println!("{}", json!({ "error": f.message, "exit": f.code }));
-            } else {
-                eprintln!("servo-bus: {}", f.message);
-            }
-            ExitCode::from(f.code)
-        }
-    }
+    servo_bus::cli::exit("servo-bus", cli.json, run(&cli))
 }
 
 fn open(link: &LinkArgs) -> Result<SerialBus, Failure> {
