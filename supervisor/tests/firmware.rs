@@ -15,7 +15,7 @@ use supervisor::{Error, Monitoring, Settings, Spin, StopReason};
 use test_support::wire::{BROADCAST, Sent, assert_safe_stop, gait, record_all, torque_offs_after};
 
 mod common;
-use common::{Fault, Rig, all_ids, expected_ticks, golden, rig};
+use common::{Fault, Rig, all_ids, assert_torque_off, expected_ticks, golden, rig};
 
 type Report = supervisor::Report<19>;
 
@@ -80,14 +80,7 @@ fn the_gait_goals_are_the_hosts_bit_for_bit_then_hold_and_torque_off() {
     let offs = torque_offs_after(&sent, last);
     assert_eq!(offs.first(), Some(&BROADCAST), "torque off broadcast first");
     assert_eq!(offs.len(), 1 + 19, "then each servo");
-    assert!(
-        rig.bus
-            .transport()
-            .vb
-            .tables()
-            .iter()
-            .all(|t| !t.torque_enabled())
-    );
+    assert_torque_off(&rig);
     // One read after every write: the ramp's, step 0's and the 120 updates'.
     let writes = report.ramp_slots + 1 + report.goal_writes;
     assert!(
@@ -129,14 +122,7 @@ fn stops_safely_on(fault: Fault, matches: impl Fn(&StopReason) -> bool) {
     let report = walk(&mut rig, &embedded()).unwrap();
     assert!(matches(&report.reason), "{:?}", report.reason);
     assert_safe_stop(&sent(&rig), 30 + 19 + 1);
-    assert!(
-        rig.bus
-            .transport()
-            .vb
-            .tables()
-            .iter()
-            .all(|t| !t.torque_enabled())
-    );
+    assert_torque_off(&rig);
 }
 
 #[test]

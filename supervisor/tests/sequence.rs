@@ -15,7 +15,9 @@ use supervisor::{Error, Event, Monitoring, Settings, Spin, StopReason};
 type Report = supervisor::Report<19>;
 
 mod common;
-use common::{Fault, Rig, all_ids, expected_ticks, goal_writes, golden, packets, rig};
+use common::{
+    Fault, Rig, all_ids, assert_torque_off, expected_ticks, goal_writes, golden, packets, rig,
+};
 
 fn run(rig: &mut Rig, genome: &Genome, settings: &Settings) -> Result<Report, Error<Infallible>> {
     let stop = AtomicBool::new(false);
@@ -276,12 +278,6 @@ fn torque_goes_on_holding_the_present_pose_then_the_ramp_starts_from_it() {
         "{}",
         report.ramp_s
     );
-}
-
-fn assert_torque_off(rig: &Rig) {
-    for t in rig.bus.transport().vb.tables() {
-        assert!(!t.torque_enabled(), "servo {} still has torque", t.id());
-    }
 }
 
 #[test]

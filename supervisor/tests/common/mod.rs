@@ -268,3 +268,10 @@ pub fn expected_ticks(targets: &[f32; 19]) -> Vec<(u8, u16)> {
         })
         .collect()
 }
+
+/// No servo has torque on.
+pub fn assert_torque_off(rig: &Rig) {
+    for t in rig.bus.transport().vb.tables() {
+        assert!(!t.torque_enabled(), "servo {} still has torque", t.id());
+    }
+}
