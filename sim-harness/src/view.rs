@@ -220,16 +220,16 @@ fn pack(rec: &Recording, frames: &[usize]) -> (Layout, Vec<u8>) {
         let f = &rec.frames[fi];
         put(&mut out, lay.t + 4 * i, &(f.t_s as f32).to_le_bytes());
         for (l, p) in f.poses.iter().enumerate() {
-            for c in 0..3 {
-                let v = quantise(f64::from(p[c]), POS_UNIT_M, -2.0e9, 2.0e9) as i32;
+            for (c, &x) in p[..3].iter().enumerate() {
+                let v = quantise(f64::from(x), POS_UNIT_M, -2.0e9, 2.0e9) as i32;
                 put(
                     &mut out,
                     lay.pos + 4 * (3 * (i * links + l) + c),
                     &v.to_le_bytes(),
                 );
             }
-            for c in 0..4 {
-                let v = quantise(f64::from(p[3 + c]), 1.0 / 32767.0, -32767.0, 32767.0) as i16;
+            for (c, &x) in p[3..].iter().enumerate() {
+                let v = quantise(f64::from(x), 1.0 / 32767.0, -32767.0, 32767.0) as i16;
                 put(
                     &mut out,
                     lay.quat + 2 * (4 * (i * links + l) + c),
@@ -416,12 +416,12 @@ impl PageTrack {
                 poses: (0..links)
                     .map(|l| {
                         let mut p = [0.0f32; 7];
-                        for c in 0..3 {
-                            p[c] = (f64::from(i32_at(lay.pos + 4 * (3 * (i * links + l) + c)))
+                        for (c, x) in p[..3].iter_mut().enumerate() {
+                            *x = (f64::from(i32_at(lay.pos + 4 * (3 * (i * links + l) + c)))
                                 * POS_UNIT_M) as f32;
                         }
-                        for c in 0..4 {
-                            p[3 + c] = f32::from(i16_at(lay.quat + 2 * (4 * (i * links + l) + c)))
+                        for (c, x) in p[3..].iter_mut().enumerate() {
+                            *x = f32::from(i16_at(lay.quat + 2 * (4 * (i * links + l) + c)))
                                 / 32767.0;
                         }
                         p
