@@ -461,7 +461,8 @@
     shown.forEach((tr, k) => {
       for (const { p, fade } of pushesAt(tr, T)) {
         const at = pose(tr, Math.min(T, p.t_s + p.duration_s), p.link, new Float32Array(7));
-        const f = p.force_n, s = 0.08;
+        // 8 cm per newton, at most 40 cm.
+        const f = p.force_n, s = Math.min(0.08, 0.4 / Math.max(Math.hypot(...f), 1e-9));
         const from = [at[0] - f[0] * s, at[1] - f[1] * s, at[2] - f[2] * s];
         drawArrow(from, [at[0], at[1], at[2]], 0.006, [...PUSH, (k ? 0.4 : 1) * fade]);
       }
@@ -560,7 +561,7 @@
     $('legend').innerHTML = key([0.16, 0.40, 0.86], 'right leg') + key([0.86, 0.20, 0.16], 'left leg') +
       key([0.55, 0.68, 0.92], 'right arm') + key([0.94, 0.58, 0.52], 'left arm') +
       key([0.30, 0.33, 0.40], 'torso, head') + key(CONTACT, 'touching the floor') +
-      key(PUSH, 'push (8 cm per N)') + key([0.48, 0.24, 0.78], 'torso trace') +
+      key(PUSH, 'push (8 cm per N, ≤ 40 cm)') + key([0.48, 0.24, 0.78], 'torso trace') +
       key([0.93, 0.66, 0.05], 'path edges, ±0.5 m') + key([0.10, 0.58, 0.30], 'walking direction (+x)') +
       key([0.12, 0.13, 0.15], 'start line') + (ghost ? key([0.8, 0.8, 0.82], 'ghost: ' + ghost.m.name) : '') +
       '<div style="color:var(--muted)">grid 10 cm, lines 1 m</div>';

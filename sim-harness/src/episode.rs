@@ -336,7 +336,7 @@ pub fn all_survived(episodes: &[Metrics]) -> bool {
     episodes.iter().all(|m| m.aborted.is_none())
 }
 
-/// Runs one episode, recording the link poses every `record_every_s`.
+/// Runs one episode, recording the link poses every `record_every_s`, and at its end.
 pub fn run_episode_recorded(
     genome: &Genome,
     cfg: &EpisodeConfig,
@@ -347,6 +347,15 @@ pub fn run_episode_recorded(
     e.record_every(record_every_s);
     e.run_to_end();
     let m = e.metrics();
+    // The last frame is the moment the run ended (an abort falls between frames).
+    let recorded_end = e
+        .recording
+        .as_ref()
+        .and_then(|(_, r)| r.frames.last())
+        .is_some_and(|f| f.t_s >= e.world.time_s());
+    if !recorded_end {
+        e.record_frame();
+    }
     let mut rec = e.take_recording().unwrap_or_default();
     rec.end_s = Some(e.world().time_s());
     rec.metrics = Some(m.clone());

@@ -612,6 +612,23 @@ mod tests {
     }
 
     #[test]
+    fn the_last_frame_of_a_recording_is_the_moment_the_run_ended() {
+        // Strong pushes three times as hard: the marching gait falls within a second.
+        let mut cfg = EpisodeConfig::with_noise(NoiseLevel::Strong);
+        cfg.noise = cfg.noise.with_push_scale(3.0);
+        cfg.duration_s = 6.0;
+        let (m, rec) = run_episode_recorded(&crate::gaits::marching(), &cfg, 2, 0.05)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(m.aborted.is_some_and(|a| a.is_fall()), "{m:?}");
+        let last = rec.frames.last().map(|f| f.t_s);
+        assert_eq!(last, rec.end_s);
+        let start = rec.run_start_s.unwrap_or(f64::NAN);
+        assert!((start + m.survived_s - last.unwrap_or(0.0)).abs() < 1e-6);
+        // Between recorded frames: the 0.05 s grid does not hold the end.
+        assert!(((last.unwrap_or(0.0) / 0.05).round() * 0.05 - last.unwrap_or(0.0)).abs() > 1e-6);
+    }
+
+    #[test]
     fn an_empty_recording_is_refused() {
         let rec = Recording::default();
         let e = page(&[Track {
