@@ -233,7 +233,8 @@ struct RunArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
-    /// Write the link poses over time to this JSON file (for `filmstrip`).
+    /// Write the episode over time to this JSON file (for `filmstrip` and `view`): link
+    /// poses, joint angles, floor contacts, pushes, every --record-every and at the end.
     #[arg(long, value_name = "FILE")]
     record: Option<PathBuf>,
     /// Time between recorded frames, s.
