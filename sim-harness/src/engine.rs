@@ -76,7 +76,7 @@ impl FromStr for EngineKind {
 /// A simulated robot with an [`Ax12`] on every joint, stepped by an outside caller one
 /// physics step at a time. [`World`] is the rapier implementation; see its methods for
 /// the meaning of each.
-pub trait Engine: Send {
+pub trait Engine: Send + Sync {
     /// Which engine this is.
     fn kind(&self) -> EngineKind;
     /// One physics step: bus delivery, firmware, motor and gear model, the engine's step.
