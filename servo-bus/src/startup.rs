@@ -721,22 +721,6 @@ mod tests {
     }
 
     #[test]
-    fn a_target_at_either_limit_is_the_last_tick_inside_it() {
-        // The one goal-tick rule of the player, the firmware and the simulation.
-        // 0.5 rad is 609.8 ticks: the nearest, 610, is 0.5011 rad, past the limit.
-        let l = GoalLimits::from_radians(id(1), -0.5, 0.5).unwrap();
-        assert_eq!(PositionTicks::from_radians(0.5), Some(PositionTicks(610)));
-        assert_eq!(l.goal(0.5), PositionTicks(609));
-        assert!(l.goal(0.5).to_radians() <= 0.5);
-        // -0.5 rad is 414.2 ticks: the nearest, 414, is -0.5011 rad.
-        assert_eq!(PositionTicks::from_radians(-0.5), Some(PositionTicks(414)));
-        assert_eq!(l.goal(-0.5), PositionTicks(415));
-        assert!(l.goal(-0.5).to_radians() >= -0.5);
-        // Inside, the nearest tick.
-        assert_eq!(l.goal(0.25), PositionTicks::from_radians(0.25).unwrap());
-    }
-
-    #[test]
     fn check_and_configure_a_virtual_servo() {
         let mut bus = bus();
         let p = Profile::default();

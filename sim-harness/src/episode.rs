@@ -450,7 +450,7 @@ impl Episode {
         let start = *controller.targets();
         for (k, t) in start.iter().enumerate() {
             if let Some(s) = world.servo_mut(k) {
-                s.set_goal_rad(*t);
+                s.registers.set_goal_rad(*t);
             }
         }
         let dt = f64::from(sim.dt_s);

@@ -22,8 +22,6 @@
 //!   mismatch between the datasheet's current and its speed). See [`Ax12Params::datasheet`].
 
 use core::f32::consts::PI;
-use servo_bus::registers::PositionTicks;
-use servo_bus::startup::GoalLimits;
 
 /// Position units per radian: 1024 steps over 300° (e-manual: "0.29°" resolution).
 pub const POSITION_UNITS_PER_RAD: f32 = 1024.0 / (300.0 * PI / 180.0);
@@ -43,9 +41,10 @@ pub const DATASHEET_NO_LOAD_SPEED_RAD_S: f32 = 59.0 * 2.0 * PI / 60.0;
 pub const DATASHEET_VOLTAGE_V: f32 = 12.0;
 
 /// Converts a joint angle to the nearest raw position, clamped to 0..=1023 (NaN lands on
-/// the centre): `servo_bus`'s conversion, for present positions. Goals from joint targets
-/// go through [`Ax12::set_goal_rad`], which also rounds inward at the joint's limits as
-/// `play` and the firmware do.
+/// the centre).
+///
+/// This is `servo_bus`'s conversion, so a goal quantises to the same tick whether it is
+/// sent over a real or virtual bus by `play` or set here by an episode.
 pub fn rad_to_raw(rad: f32) -> u16 {
     use servo_bus::registers::PositionTicks;
     match PositionTicks::from_radians(rad) {
@@ -255,18 +254,6 @@ pub struct Ax12 {
     present_speed_rad_s: f32,
     /// d(duty)/d(−output) on the compliance slope, per rad.
     duty_gain: f32,
-    /// The ticks a joint target may become ([`Ax12::set_goal_rad`]): the joint's limits
-    /// rounded inward, as the player and the firmware send them.
-    pub goal_limits: GoalLimits,
-}
-
-/// Goal limits over the whole 0..=1023 range (a servo whose joint is not known).
-fn full_range() -> GoalLimits {
-    GoalLimits {
-        id: servo_bus::Id::BROADCAST,
-        min: PositionTicks(0),
-        max: PositionTicks::MAX,
-    }
 }
 
 impl Ax12 {
@@ -283,16 +270,7 @@ impl Ax12 {
             present_position_raw: raw,
             present_speed_rad_s: 0.0,
             duty_gain: 0.0,
-            goal_limits: full_range(),
         }
-    }
-
-    /// Sets the goal from a joint target the way `play` and the firmware put it on the
-    /// wire: [`GoalLimits::goal`] of [`Ax12::goal_limits`] (the nearest tick, moved inward
-    /// at a joint limit), so a target at a limit is the same tick in the simulation as on
-    /// the bus.
-    pub fn set_goal_rad(&mut self, rad: f32) {
-        self.registers.goal_position_raw = self.goal_limits.goal(rad).0;
     }
 
     /// One firmware update: reads the output-side sensor (the potentiometer is on the output

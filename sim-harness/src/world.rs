@@ -28,7 +28,6 @@ use rapier3d::prelude::*;
 
 use crate::model::{LinkGroup, RobotModel};
 use crate::servo::{Ax12, Ax12Params, Ax12Registers};
-use servo_bus::startup::GoalLimits;
 
 /// Collision group of the floor.
 const FLOOR: Group = Group::GROUP_1;
@@ -418,8 +417,7 @@ impl World {
         }
         let servos: Vec<Ax12> = params
             .iter()
-            .zip(model.servos())
-            .map(|(p, joint)| {
+            .map(|p| {
                 let p = match cfg.servo {
                     ServoModel::Ax12 => *p,
                     // No gear play, rotor or friction; the motor constants stay for the
@@ -435,11 +433,6 @@ impl World {
                 let mut s = Ax12::new(p, 0.0);
                 s.registers.cw_compliance_slope = cfg.compliance_slope;
                 s.registers.ccw_compliance_slope = cfg.compliance_slope;
-                // Goals as the player sends them: the joint's limits rounded inward.
-                let id = servo_bus::Id::servo(joint.servo_id).unwrap_or(servo_bus::Id::BROADCAST);
-                if let Some(l) = GoalLimits::from_radians(id, joint.lower_rad, joint.upper_rad) {
-                    s.goal_limits = l;
-                }
                 s
             })
             .collect();
@@ -822,7 +815,7 @@ impl World {
             if let Some((_, goals)) = self.bus.pop_front() {
                 for (k, g) in goals {
                     if let Some(s) = self.servos.get_mut(k) {
-                        s.set_goal_rad(g);
+                        s.registers.set_goal_rad(g);
                     }
                 }
             }
