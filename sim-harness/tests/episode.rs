@@ -161,9 +161,6 @@ fn api_types_are_send_and_sync() {
     check::<Metrics>();
     check::<SimError>();
     check::<Genome>();
+    check::<sim_harness::Episode>();
     check::<sim_harness::RobotModel>();
-    // An episode is moved to a worker thread, never shared: its engine is `Send` only
-    // (the MuJoCo engine's model and data are not `Sync`).
-    fn check_send<T: Send>() {}
-    check_send::<sim_harness::Episode>();
 }
