@@ -36,8 +36,8 @@ fn a_standing_robot_feels_one_g_and_no_rate() {
             .sample();
         if s.count != last && e.world().time_s() > 2.0 {
             last = s.count;
-            for k in 0..3 {
-                gyro[k] += f64::from(s.gyro_raw[k]);
+            for (sum, g) in gyro.iter_mut().zip(s.gyro_raw) {
+                *sum += f64::from(g);
             }
             accel += s
                 .accel_raw
