@@ -30,38 +30,13 @@
 //! registers are big-endian; the device swaps them). Axes and units are the MPU-6050's
 //! raw ones, which is what the `controller` crate's `Sensors` takes.
 
-use crate::registers::{Access, Area, Register};
+use crate::registers::{Access, Register, reg};
 
 /// The bus ID the virtual robot's IMU answers at.
 pub const DEFAULT_ID: u8 = 100;
 
 /// The model number the IMU reports (0x6050, after the MPU-6050; the AX-12A is 12).
 pub const MODEL_NUMBER_VALUE: u16 = 0x6050;
-
-const fn reg(
-    name: &'static str,
-    address: u8,
-    size: u8,
-    access: Access,
-    default: Option<u16>,
-    min: u16,
-    max: u16,
-) -> Register {
-    Register {
-        name,
-        address,
-        size,
-        access,
-        area: if address < 24 {
-            Area::Eeprom
-        } else {
-            Area::Ram
-        },
-        default,
-        min,
-        max,
-    }
-}
 
 use Access::{Read as R, ReadWrite as RW};
 

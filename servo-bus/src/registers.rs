@@ -46,7 +46,9 @@ pub struct Register {
     pub max: u16,
 }
 
-const fn reg(
+/// A row: EEPROM below address 24, RAM from there, as on every Dynamixel device of this
+/// protocol (the bus IMU's table in [`crate::imu`] uses it too).
+pub(crate) const fn reg(
     name: &'static str,
     address: u8,
     size: u8,
