@@ -166,7 +166,7 @@ pub struct FitnessConfig {
     pub backlash_deg: f64,
     /// CW and CCW Compliance Slope (AX-12 registers 28, 29) of every servo, 0–255: the
     /// e-manual's 7 levels 2, 4, 8, 16, 32, 64, 128 (smaller is stiffer); 32 is the
-    /// factory value. The robot must be set up the same way: `servo-bus play
+    /// factory value. The robot must be set up the same way: `play
     /// --compliance-slope N`, or the firmware's `Profile::compliance_slope`.
     pub compliance_slope: u8,
     /// Common random numbers: every genome of a generation meets the same noise seeds, so

@@ -556,7 +556,7 @@ fn report(
     if slope != evolve::config::Robot::default().compliance_slope {
         eprintln!(
             "evolve: evolved for servos at compliance slope {slope}: \
-             set the robot the same (`servo-bus play --compliance-slope {slope}`)"
+             set the robot the same (`play --compliance-slope {slope}`)"
         );
     }
     Ok(())
