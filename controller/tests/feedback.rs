@@ -2,8 +2,15 @@
 //! unchanged, bit for bit; the mirror-image robot gets the mirror-image gait.
 
 use controller::{
-    BIOLOID_19, BioloidController, Feedback, Genome, GenomeFile, SENSOR_INPUTS, Sensors,
+    BIOLOID_19, BioloidController, Feedback, Genome, GenomeFile, MathBackend, SENSOR_INPUTS,
+    Sensors,
 };
+
+/// A controller computing with libm, the backend the committed genomes were evolved with,
+/// also in a build whose native backend is micromath.
+fn controller(g: &Genome) -> BioloidController {
+    BioloidController::with_backend_override(g, &BIOLOID_19, MathBackend::Libm).unwrap()
+}
 
 fn committed(name: &str) -> Genome {
     let path = format!("{}/../evolve/examples/{name}", env!("CARGO_MANIFEST_DIR"));
@@ -29,8 +36,8 @@ fn version_1_genomes_load_and_give_the_same_targets_bit_for_bit_whatever_the_sen
         assert!(!g.is_closed_loop(), "{name}");
         assert_eq!(GenomeFile::emit(&g).len(), GenomeFile::LEN, "{name}");
         assert!(!g.to_json().contains("feedback"));
-        let mut open = BioloidController::new(&g, &BIOLOID_19).unwrap();
-        let mut closed = BioloidController::new(&g, &BIOLOID_19).unwrap();
+        let mut open = controller(&g);
+        let mut closed = controller(&g);
         closed.set_gyro_bias_raw([12, -7, 3]);
         for t in 0..300 {
             let a = *open.step();
@@ -56,9 +63,9 @@ fn zero_coupling_weights_give_exactly_the_open_loop_targets() {
     let g = closed_loop_genome();
     let zero = g.with_feedback(Feedback::NONE).unwrap();
     let open = committed("walker.json");
-    let mut a = BioloidController::new(&open, &BIOLOID_19).unwrap();
-    let mut b = BioloidController::new(&zero, &BIOLOID_19).unwrap();
-    let mut c = BioloidController::new(&g, &BIOLOID_19).unwrap();
+    let mut a = controller(&open);
+    let mut b = controller(&zero);
+    let mut c = controller(&g);
     let mut differs = 0;
     for t in 0..200 {
         let x = *a.step();
@@ -74,8 +81,8 @@ fn zero_coupling_weights_give_exactly_the_open_loop_targets() {
 #[test]
 fn mirrored_inputs_give_mirrored_outputs() {
     let g = closed_loop_genome();
-    let mut right = BioloidController::new(&g, &BIOLOID_19).unwrap();
-    let mut mirror = BioloidController::new(&g, &BIOLOID_19).unwrap();
+    let mut right = controller(&g);
+    let mut mirror = controller(&g);
     // The mirror robot: the oscillator half a period on (−a) and mirrored readings.
     let a = right.activation();
     mirror.set_activation([-a[0], -a[1]]);
@@ -108,7 +115,7 @@ fn closed_loop_genomes_round_trip_through_both_file_forms() {
 #[test]
 fn the_heading_is_integrated_from_the_yaw_rate() {
     let g = closed_loop_genome();
-    let mut c = BioloidController::new(&g, &BIOLOID_19).unwrap();
+    let mut c = controller(&g);
     c.set_gyro_bias_raw([0, 0, 131]);
     // 131 LSB per °/s over the bias: 10 °/s for 30 updates of 0.1 s is 30°.
     let turning = Sensors {
