@@ -34,7 +34,7 @@ pub(crate) struct TransferArgs {
     #[arg(long, value_name = "N")]
     threads: Option<usize>,
     /// The rows: a TOML file of `[[condition]]` tables, nominal first (default: the
-    /// README's 16 rows).
+    /// README's 16 rows, and "other engine (MuJoCo)" in a build with the feature `mujoco`).
     #[arg(long, value_name = "FILE")]
     conditions: Option<PathBuf>,
     /// Nominal gear backlash, degrees (rows may replace it).

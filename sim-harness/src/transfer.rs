@@ -68,6 +68,10 @@ pub struct Condition {
     /// The servo model: `ax12` or `ideal`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub servo: Option<ServoKind>,
+    /// The physics engine: `rapier` or `mujoco` (a build with the feature `mujoco`): the
+    /// sim-to-sim row.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub engine: Option<crate::engine::EngineKind>,
     /// Whether the row is judged against its `min_*` keys (default true).
     #[serde(default = "yes")]
     pub in_target: bool,
@@ -131,6 +135,7 @@ impl Condition {
             torso_com_offset_mm: None,
             dt_scale: None,
             servo: None,
+            engine: None,
             in_target: true,
             min_no_fall: default_min_no_fall(),
             min_path: 0.0,
@@ -181,6 +186,9 @@ impl Condition {
         if let Some(s) = self.servo {
             c.sim.servo = s.into();
         }
+        if let Some(e) = self.engine {
+            c.sim.engine = e;
+        }
         c
     }
 
@@ -190,10 +198,13 @@ impl Condition {
     }
 }
 
-/// The default rows (the issue's list), nominal first. Documented in the README.
+/// The default rows (the issue's list), nominal first, and in a build with the feature
+/// `mujoco` a last row, "other engine (MuJoCo)": the same robot in the second engine.
+/// Documented in the README.
 pub fn default_conditions() -> Vec<Condition> {
     let c = Condition::named;
-    vec![
+    #[cfg_attr(not(feature = "mujoco"), allow(unused_mut))]
+    let mut rows = vec![
         c("nominal (paper noise)").with(|r| {
             r.min_path = 0.75;
             r.min_speed_mps = 0.20;
@@ -223,7 +234,12 @@ pub fn default_conditions() -> Vec<Condition> {
         }),
         c("torso mass +15 %").with(|r| r.torso_mass_scale = Some(1.15)),
         c("half physics step").with(|r| r.dt_scale = Some(0.5)),
-    ]
+    ];
+    #[cfg(feature = "mujoco")]
+    rows.push(
+        c("other engine (MuJoCo)").with(|r| r.engine = Some(crate::engine::EngineKind::Mujoco)),
+    );
+    rows
 }
 
 /// The `--conditions` file: `[[condition]]` tables (see [`Condition`]), nominal first.
@@ -596,9 +612,26 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_row_can_name_the_engine() {
+        let rows = parse_conditions(
+            "[[condition]]\nname = \"nominal\"\n[[condition]]\nname = \"other\"\nengine = \"mujoco\"\n",
+        )
+        .unwrap();
+        let c = rows[1].apply(&nominal_config(1.0));
+        assert_eq!(c.sim.engine, crate::engine::EngineKind::Mujoco);
+        assert_eq!(
+            rows[0].apply(&nominal_config(1.0)).sim.engine,
+            Default::default()
+        );
+        let e = parse_conditions("[[condition]]\nname = \"x\"\nengine = \"ode\"\n").unwrap_err();
+        assert!(e.to_string().contains("engine"), "{e}");
+    }
+
+    #[test]
     fn the_default_rows_are_the_issues_list_nominal_first() {
         let rows = default_conditions();
-        assert_eq!(rows.len(), 16);
+        // 16 rows, and the sim-to-sim row in a build with the second engine.
+        assert_eq!(rows.len(), if cfg!(feature = "mujoco") { 17 } else { 16 });
         assert_eq!(rows[0].apply(&nominal_config(120.0)), nominal_config(120.0));
         let names: Vec<&str> = rows.iter().map(|r| r.name.as_str()).collect();
         for (i, n) in names.iter().enumerate() {

@@ -168,3 +168,13 @@ fn standing_and_marching_agree_across_the_engines() {
         assert!(drift < 0.02, "{name}: drift differs by {drift}");
     }
 }
+
+#[test]
+fn the_transfer_matrix_has_the_other_engine_row() {
+    let rows = sim_harness::transfer::default_conditions();
+    let last = rows.last().expect("rows");
+    assert_eq!(last.name, "other engine (MuJoCo)");
+    let cfg = last.apply(&sim_harness::transfer::nominal_config(1.0));
+    let e = Episode::new(&controller::Genome::standing(), &cfg, 0).unwrap();
+    assert_eq!(e.world().kind(), EngineKind::Mujoco);
+}
