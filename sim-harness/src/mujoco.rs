@@ -448,12 +448,7 @@ impl MujocoWorld {
         self.data.kinematics();
         for (k, j) in self.joints.iter_mut().enumerate() {
             let qk = q.get(k).copied().unwrap_or(0.0);
-            j.gear = GearState {
-                engaged: true,
-                side: j.gear.side,
-                motor_rad: qk + j.gear.side * 0.5 * self.servos[k].params.backlash_rad,
-                motor_rad_s: 0.0,
-            };
+            j.gear = GearState::engaged_at(qk, j.gear.side, self.servos[k].params.backlash_rad);
             j.qdot_before = 0.0;
             j.impulse_torque = 0.0;
             self.servos[k].reset_to(qk);

@@ -252,6 +252,19 @@ pub struct GearState {
     pub motor_rad_s: f32,
 }
 
+impl GearState {
+    /// At rest with the output at `q_rad`, the teeth touching on `side`: the motor stands
+    /// half the backlash beyond the output on that side. Both engines' `set_pose`.
+    pub fn engaged_at(q_rad: f32, side: f32, backlash_rad: f32) -> GearState {
+        GearState {
+            engaged: true,
+            side,
+            motor_rad: q_rad + side * 0.5 * backlash_rad,
+            motor_rad_s: 0.0,
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 struct JointRt {
     child: RigidBodyHandle,
@@ -613,12 +626,7 @@ impl World {
         mb.update_rigid_bodies(bodies, true);
         for (k, j) in self.joints.iter_mut().enumerate() {
             let qk = q.get(k).copied().unwrap_or(0.0);
-            j.gear = GearState {
-                engaged: true,
-                side: j.gear.side,
-                motor_rad: qk + j.gear.side * 0.5 * self.servos[k].params.backlash_rad,
-                motor_rad_s: 0.0,
-            };
+            j.gear = GearState::engaged_at(qk, j.gear.side, self.servos[k].params.backlash_rad);
             j.qdot_before = 0.0;
             j.impulse_torque = 0.0;
             self.servos[k].reset_to(qk);
