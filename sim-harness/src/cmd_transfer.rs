@@ -1,9 +1,7 @@
 //! `sim-harness transfer`: the transfer matrix of one genome ([`sim_harness::transfer`]).
 
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -12,7 +10,7 @@ use sim_harness::transfer::{
 };
 use sim_harness::{AbortThresholds, SimConfig};
 
-use super::{GenomeSource, Servo, push_scale, write_atomic};
+use super::{GenomeSource, Servo, episode_counter, push_scale, write_atomic};
 
 #[derive(Args, Debug)]
 pub(crate) struct TransferArgs {
@@ -89,8 +87,7 @@ pub(crate) fn cmd_transfer(a: TransferArgs) -> Result<ExitCode> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
         .build()?;
-    let total = conditions.len() * seeds.len();
-    let done = AtomicU64::new(0);
+    let tick = episode_counter(conditions.len() * seeds.len(), a.json);
     let matrix = pool.install(|| {
         run_matrix(
             &genome,
@@ -98,13 +95,7 @@ pub(crate) fn cmd_transfer(a: TransferArgs) -> Result<ExitCode> {
             &conditions,
             &seeds,
             &AbortThresholds::default(),
-            || {
-                let n = done.fetch_add(1, Ordering::Relaxed) + 1;
-                if !a.json {
-                    eprint!("\r{n}/{total} episodes");
-                    let _ = std::io::stderr().flush();
-                }
-            },
+            &tick,
         )
     })?;
     if !a.json {

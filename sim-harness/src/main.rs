@@ -424,6 +424,19 @@ fn main() -> ExitCode {
 
 /// Writes `bytes` to `path` atomically and durably ([`atomic_file::write`]), so a kill
 /// never leaves a half-written file.
+/// A progress callback for parallel episodes: counts them and prints `n/total episodes`
+/// on stderr, unless `quiet` (JSON output).
+pub(crate) fn episode_counter(total: usize, quiet: bool) -> impl Fn() + Sync {
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    move || {
+        let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        if !quiet {
+            eprint!("\r{n}/{total} episodes");
+            let _ = std::io::stderr().flush();
+        }
+    }
+}
+
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     atomic_file::write(path, bytes).with_context(|| format!("cannot write {}", path.display()))
 }
@@ -478,17 +491,8 @@ fn cmd_validate(a: ValidateArgs) -> Result<ExitCode> {
         .num_threads(a.threads.unwrap_or(0))
         .build()?;
     let seeds: Vec<u64> = (a.first_seed..a.first_seed + a.seeds).collect();
-    let done = std::sync::atomic::AtomicU64::new(0);
-    let total = seeds.len();
-    let episodes = pool.install(|| {
-        run_episodes(&genome, &cfg, &seeds, || {
-            let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            if !a.json {
-                eprint!("\r{n}/{total} episodes");
-                let _ = std::io::stderr().flush();
-            }
-        })
-    })?;
+    let tick = episode_counter(seeds.len(), a.json);
+    let episodes = pool.install(|| run_episodes(&genome, &cfg, &seeds, &tick))?;
     if !a.json {
         eprintln!();
     }
