@@ -419,8 +419,8 @@ pub struct Episode {
     sensors: Option<SensorRig>,
 }
 
-/// The random stream of the torso IMU's bias and noise.
-const IMU_STREAM: u64 = 5;
+/// The random stream of the torso IMU's bias and noise (an episode's and a served robot's).
+pub(crate) const IMU_STREAM: u64 = 5;
 
 /// Draws a uniform number in [0, 1).
 fn uniform(rng: &mut ChaCha8Rng) -> f32 {

@@ -136,9 +136,6 @@ pub struct SimPlant {
     sensors: SensorRig,
 }
 
-/// The random stream of the served robot's IMU (as [`crate::Episode`]'s).
-const IMU_STREAM: u64 = 5;
-
 impl SimPlant {
     /// A robot for the episode settings `cfg` and noise `seed` (servo spread, floor, pushes
     /// as in [`crate::run_episode`]), timed and measured as `serve` says. `cfg.duration_s`
@@ -163,7 +160,7 @@ impl SimPlant {
         let (world, sim) = build_world(cfg, seed)?;
         let dt = f64::from(sim.dt_s);
         let torso = crate::model::RobotModel::bioloid().root_link();
-        let imu_seed = crate::episode::stream(seed, IMU_STREAM).next_u64();
+        let imu_seed = crate::episode::stream(seed, crate::episode::IMU_STREAM).next_u64();
         Ok(SimPlant {
             world,
             cfg: EpisodeConfig { sim, ..cfg.clone() },
