@@ -14,6 +14,9 @@ quick=0
 step() { printf '\n==> [%4ds] %s\n' "$SECONDS" "$*"; }
 
 step "set-up: Rust targets and Debian packages"
+# The check's target directory reaches a few GB; say how much room there is, so a full
+# disk shows as such at the top of the log rather than as a linker error later.
+df -h . | tail -n 1 | awk '{ print "disk: " $4 " free of " $2 }'
 # rust-toolchain.toml names the targets; add them explicitly too, since some rustup
 # versions only install a toolchain file's targets when the toolchain itself is missing.
 rustup target add thumbv6m-none-eabi thumbv7m-none-eabi thumbv7em-none-eabihf >/dev/null
