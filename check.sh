@@ -84,11 +84,13 @@ cargo test -p evolve --features mpi-test-faults --locked --lib --test mpi
 # library of the PyPI wheel `mujoco` (mujoco-env.sh pip-installs the version Cargo.lock's
 # mujoco-rs wraps, and exports MUJOCO_DYNAMIC_LINK_DIR and LD_LIBRARY_PATH). The default
 # build and tests above need none of it.
-step "MuJoCo engine: clippy and the rapier-vs-MuJoCo tests (sim-harness --features mujoco)"
+step "MuJoCo engine: clippy and the rapier-vs-MuJoCo tests (sim-harness and evolve --features mujoco)"
 # shellcheck source=sim-harness/mujoco-env.sh
 source sim-harness/mujoco-env.sh
-cargo clippy -p sim-harness --features mujoco --all-targets --locked -- -D warnings
+cargo clippy -p sim-harness -p evolve --features sim-harness/mujoco,evolve/mujoco --all-targets --locked -- -D warnings
 cargo test -p sim-harness --features mujoco --locked --lib --test mujoco
+# A search in MuJoCo, judged in rapier (evolve's `[fitness] engine = "mujoco"`).
+cargo test -p evolve --features mujoco --locked --test mujoco
 
 if [ "$quick" = 0 ]; then
     step "no_std builds, per package, no default features"

@@ -96,6 +96,13 @@ pub struct SearchConfig {
     pub population: usize,
     /// `"walk"` (the robot), or the test functions `"sphere"` and `"rosenbrock"`.
     pub problem: ProblemKind,
+    /// Where the search starts: the 34 genes of a genome (`evolve --from G.json` fills it
+    /// from a genome file), CMA-ES's initial mean and the centre of the GA's first
+    /// population. Absent: the paper's start ([`crate::search::initial_mean`]). Kept in the
+    /// run's `config.toml`, so a run that started from a genome is reproduced from its
+    /// directory alone.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start: Option<Vec<f64>>,
 }
 
 /// `[ga]`
@@ -218,6 +225,11 @@ pub struct FitnessConfig {
     /// model; `backlash_deg` is then ignored). The validation and the transfer matrix use it
     /// too.
     pub servo: sim_harness::ServoModel,
+    /// The physics engine of the search and the final choice: `"rapier"` (the engine of
+    /// record) or `"mujoco"` (about 2.7 times faster a step; needs a build with the cargo
+    /// feature `mujoco`, see sim-harness's README). The validation and the transfer matrix
+    /// always run in rapier, so that a gait bred in MuJoCo is judged where it is trusted.
+    pub engine: sim_harness::EngineKind,
 }
 
 /// `[select]`
@@ -279,6 +291,7 @@ impl Default for SearchConfig {
             strategy: StrategyKind::Cmaes,
             population: 16,
             problem: ProblemKind::Walk,
+            start: None,
         }
     }
 }
@@ -325,6 +338,8 @@ pub struct Robot {
     /// The servo model (`fitness.servo`): the AX-12, or the ideal servo of the paper's
     /// simpler simulation (no backlash, no torque-speed limit), for the fidelity ladder.
     pub servo: sim_harness::ServoModel,
+    /// The physics engine (`fitness.engine`).
+    pub engine: sim_harness::EngineKind,
 }
 
 impl Default for Robot {
@@ -335,6 +350,7 @@ impl Default for Robot {
             compliance_slope: sim_harness::SimConfig::default().compliance_slope,
             randomize: sim_harness::Randomization::default(),
             servo: sim_harness::ServoModel::Ax12,
+            engine: sim_harness::EngineKind::Rapier,
         }
     }
 }
@@ -347,6 +363,16 @@ impl FitnessConfig {
             compliance_slope: self.compliance_slope,
             randomize: sim_harness::Randomization::default(),
             servo: self.servo,
+            engine: self.engine,
+        }
+    }
+
+    /// The robot of the validation and the transfer matrix: [`FitnessConfig::robot`] in
+    /// the engine of record, rapier, whatever engine the search ran in.
+    pub fn robot_of_record(&self) -> Robot {
+        Robot {
+            engine: sim_harness::EngineKind::Rapier,
+            ..self.robot()
         }
     }
 }
@@ -381,6 +407,7 @@ impl Default for FitnessConfig {
             push_scale: 1.0,
             speed_cap_mps: 0.0,
             servo: sim_harness::ServoModel::Ax12,
+            engine: sim_harness::EngineKind::Rapier,
         }
     }
 }
@@ -593,6 +620,52 @@ impl Config {
             0,
             1000,
         )?;
+        if let Some(start) = &self.search.start {
+            if start.len() != controller::GENOME_LEN {
+                return Err(range(
+                    "search.start",
+                    format!(
+                        "{} genes, the genome has {}",
+                        start.len(),
+                        controller::GENOME_LEN
+                    ),
+                ));
+            }
+            let bound = f64::from(controller::genome::GENE_BOUND);
+            if let Some((k, g)) = start
+                .iter()
+                .enumerate()
+                .find(|(_, g)| !g.is_finite() || g.abs() > bound)
+            {
+                return Err(range(
+                    "search.start",
+                    format!("gene {k} is {g}, outside ±{bound}"),
+                ));
+            }
+            if self.search.problem != ProblemKind::Walk {
+                return Err(range(
+                    "search.start",
+                    "a start genome is for the walking problem only".to_string(),
+                ));
+            }
+        }
+        if !self.fitness.engine.is_available() {
+            return Err(range(
+                "fitness.engine",
+                "this build has no MuJoCo engine: build evolve with --features mujoco \
+                 after `source sim-harness/mujoco-env.sh` (see sim-harness/README.md)"
+                    .to_string(),
+            ));
+        }
+        if self.fitness.engine == sim_harness::EngineKind::Mujoco
+            && self.fitness.servo != sim_harness::ServoModel::Ax12
+        {
+            return Err(range(
+                "fitness.engine",
+                "the MuJoCo engine models the AX-12 servo only (fitness.servo = \"ax12\")"
+                    .to_string(),
+            ));
+        }
         if let Err(e) = self.randomize.validate() {
             return Err(ConfigError::Range {
                 key: e.key,
@@ -741,6 +814,9 @@ speed_cap_mps = 0.0          # noisy generations: an episode's fitness is at mos
                              # the seconds it lasted, so beyond it only lasting longer pays (0: off)
 servo = "ax12"               # servo model: "ax12", or "ideal" (no backlash, no torque-speed limit,
                              # stiff position control: close to the paper's ODE model)
+engine = "rapier"            # physics engine of the search and the final choice: "rapier", or
+                             # "mujoco" (faster; build with --features mujoco); the validation
+                             # and the transfer matrix run in rapier either way
 
 [select]
 finalists = 8                # at the end, the run's 8 best distinct genomes, the best of each of
@@ -782,6 +858,57 @@ mod tests {
         assert_eq!(Config::from_toml("").unwrap(), Config::default());
         let round = Config::from_toml(&Config::default().to_toml()).unwrap();
         assert_eq!(round, Config::default());
+    }
+
+    #[test]
+    fn a_start_genome_is_checked_and_becomes_the_initial_mean() {
+        let walker = crate::search::initial_mean(ProblemKind::Walk);
+        let mut c = Config::default();
+        c.search.start = Some(walker.iter().map(|g| g + 0.25).collect());
+        c.validate().unwrap();
+        let round = Config::from_toml(&c.to_toml()).unwrap();
+        assert_eq!(round.search.start, c.search.start);
+        let search = crate::search::Search::new(&c);
+        let mean = search.mean_genes().unwrap();
+        assert_eq!(mean[5], (walker[5] + 0.25) as f32);
+
+        for (bad, needle) in [
+            (vec![0.0; 33], "33 genes"),
+            ([vec![f64::NAN], vec![0.0; 33]].concat(), "gene 0 is NaN"),
+            ([vec![0.0; 33], vec![1e3]].concat(), "gene 33 is 1000"),
+        ] {
+            c.search.start = Some(bad);
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains("search.start") && e.contains(needle), "{e}");
+        }
+    }
+
+    #[test]
+    fn the_engine_is_the_search_s_and_rapier_judges() {
+        let mut c = Config::default();
+        assert_eq!(c.fitness.engine, sim_harness::EngineKind::Rapier);
+        c.fitness.engine = sim_harness::EngineKind::Mujoco;
+        assert_eq!(c.robot().engine, sim_harness::EngineKind::Mujoco);
+        assert_eq!(
+            c.fitness.robot_of_record().engine,
+            sim_harness::EngineKind::Rapier
+        );
+        let r = c.validate();
+        if cfg!(feature = "mujoco") {
+            r.unwrap();
+            c.fitness.servo = sim_harness::ServoModel::Ideal;
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains("fitness.engine") && e.contains("AX-12"), "{e}");
+        } else {
+            let e = r.unwrap_err().to_string();
+            assert!(
+                e.contains("fitness.engine") && e.contains("--features mujoco"),
+                "{e}"
+            );
+        }
+        let parsed = Config::from_toml("[fitness]\nengine = \"mujoco\"\n");
+        assert_eq!(parsed.is_ok(), cfg!(feature = "mujoco"), "{parsed:?}");
+        assert!(Config::from_toml("[fitness]\nengine = \"ode\"\n").is_err());
     }
 
     #[test]

@@ -10,6 +10,8 @@
 use controller::GENOME_LEN;
 use serde::{Deserialize, Serialize};
 
+use crate::mpi_error::MpiError;
+
 /// One episode to run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Job {
@@ -63,9 +65,9 @@ pub enum EvalError {
         /// Outcomes returned.
         outcomes: usize,
     },
-    /// The MPI backend failed: a worker lost, a protocol error, or a worker's own report,
-    /// which crosses the wire as text. The typed error is `MpiEvaluator::fault`.
-    Mpi(String),
+    /// The MPI backend failed: a worker lost, a protocol error, a bad batch, or a worker's
+    /// own report (which crosses the wire as text, [`MpiError::Worker`]).
+    Mpi(MpiError),
 }
 
 impl std::fmt::Display for EvalError {
@@ -79,7 +81,7 @@ impl std::fmt::Display for EvalError {
                 f,
                 "evaluation failed: the backend returned {outcomes} outcomes for {jobs} jobs"
             ),
-            EvalError::Mpi(m) => write!(f, "evaluation failed: {m}"),
+            EvalError::Mpi(e) => write!(f, "evaluation failed: {e}"),
         }
     }
 }

@@ -24,6 +24,7 @@ pub mod history;
 pub mod job;
 #[cfg(feature = "mpi")]
 pub mod mpi;
+pub mod mpi_error;
 pub mod plot;
 pub mod run;
 pub mod search;

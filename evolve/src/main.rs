@@ -60,6 +60,11 @@ struct Args {
     /// Override search.population.
     #[arg(long)]
     population: Option<usize>,
+    /// Start the search from this genome file (JSON or binary; its 34 genes become
+    /// search.start: CMA-ES's initial mean), e.g. to breed a known gait on for other
+    /// robots with [randomize]. Use a smaller cmaes.sigma0 to stay near it.
+    #[arg(long, value_name = "GENOME", conflicts_with = "resume")]
+    from: Option<PathBuf>,
     /// Override run.threads (0 = one per core). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
@@ -200,6 +205,19 @@ fn open_run(args: &Args) -> Result<Run> {
     }
     if args.no_validate {
         config.validate.enabled = false;
+    }
+    if let Some(path) = &args.from {
+        let bytes = std::fs::read(path)
+            .with_context(|| format!("--from: cannot read genome file {}", path.display()))?;
+        let g = controller::Genome::from_file_bytes(&bytes)
+            .map_err(|e| anyhow::anyhow!("--from {}: not a genome file: {e}", path.display()))?;
+        if g.is_closed_loop() {
+            bail!(
+                "--from {}: a closed-loop genome; the search evolves the 34 open-loop genes only",
+                path.display()
+            );
+        }
+        config.search.start = Some(g.genes().iter().map(|v| f64::from(*v)).collect());
     }
     config.validate().context("command-line overrides")?;
     let name = args.name.clone().unwrap_or_else(default_name);
@@ -423,7 +441,7 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
         let mut v = validate(
             g,
             &config.validate,
-            config.fitness.robot(),
+            config.fitness.robot_of_record(),
             config.run.seed,
             evaluator.pool(),
         )?;
@@ -439,7 +457,7 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
             let m = evolve::validate::transfer(
                 g,
                 &config.validate,
-                config.fitness.robot(),
+                config.fitness.robot_of_record(),
                 config.run.seed,
                 evaluator.pool(),
                 &mut v,
@@ -473,7 +491,7 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
         // without noise) and fig4.png (its oscillator, the paper's Fig. 4).
         let cfg = evolve::walk::episode_config(
             sim_harness::NoiseLevel::None,
-            config.fitness.robot(),
+            config.fitness.robot_of_record(),
             config.fitness.episode_end_s,
         );
         if let Err(e) = sim_harness::figures::write_run_figures(g, &cfg, &dir) {

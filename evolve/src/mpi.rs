@@ -66,125 +66,7 @@ const TAG_ERROR: mpi::Tag = 4;
 /// long wait; 0.25 ms is nothing against an episode and costs no measurable CPU.
 const MAX_POLL_SLEEP: Duration = Duration::from_micros(250);
 
-/// Why the MPI backend cannot go on.
-#[derive(Debug, Clone, PartialEq)]
-pub enum MpiError {
-    /// MPI could not be initialised (or was already).
-    Init,
-    /// The world has one rank although Slurm started several tasks: `srun` without a
-    /// working PMI/PMIx plugin started every task as a singleton.
-    Singletons {
-        /// Tasks Slurm started.
-        tasks: u64,
-    },
-    /// A worker sent nothing within the timeout: it died or hangs.
-    WorkerLost {
-        /// Its rank.
-        rank: i32,
-        /// How long rank 0 waited.
-        waited: Duration,
-    },
-    /// A worker could not evaluate (its message).
-    Worker {
-        /// Its rank.
-        rank: i32,
-        /// What it said.
-        message: String,
-    },
-    /// A message that does not follow the protocol.
-    Protocol {
-        /// The rank that sent it.
-        rank: i32,
-        /// What is wrong.
-        message: String,
-    },
-    /// The broadcast configuration is unusable (on a worker).
-    Config(ConfigError),
-    /// The evaluator already failed; the run must stop.
-    Failed,
-}
-
-impl fmt::Display for MpiError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            MpiError::Init => write!(f, "MPI: cannot initialise MPI"),
-            MpiError::Singletons { tasks } => write!(
-                f,
-                "MPI: this process is alone in its MPI world, but Slurm started {tasks} tasks: \
-                 srun started them as singletons (no PMI/PMIx). Use `srun --mpi=pmix` \
-                 (see `srun --mpi=list`) or mpirun inside the allocation"
-            ),
-            MpiError::WorkerLost { rank, waited } => write!(
-                f,
-                "MPI: worker rank {rank} sent nothing for {:.1} s (--mpi-timeout): it died or hangs",
-                waited.as_secs_f64()
-            ),
-            MpiError::Worker { rank, message } => write!(f, "MPI: worker rank {rank}: {message}"),
-            MpiError::Protocol { rank, message } => {
-                write!(f, "MPI: bad message from rank {rank}: {message}")
-            }
-            MpiError::Config(e) => write!(f, "MPI: broadcast configuration: {e}"),
-            MpiError::Failed => write!(f, "MPI: the evaluator failed earlier"),
-        }
-    }
-}
-
-impl std::error::Error for MpiError {}
-
-/// A wire message that is not what [`encode_jobs`] or [`encode_outcomes`] write.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum WireError {
-    /// The message is not a whole number of records.
-    Length {
-        /// Its length, bytes.
-        len: usize,
-        /// The size of one record, bytes.
-        record: usize,
-    },
-    /// A job's flag byte has bits other than [`FLAG_QUIET`] and [`FLAG_FALLS_ONLY`].
-    Flag {
-        /// The job's index in the message.
-        job: usize,
-        /// The byte found.
-        value: u8,
-    },
-    /// An outcome's flag byte has bits other than [`FLAG_FELL`].
-    OutcomeFlag {
-        /// The outcome's index in the message.
-        outcome: usize,
-        /// The byte found.
-        value: u8,
-    },
-}
-
-impl fmt::Display for WireError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            WireError::Length { len, record } => {
-                write!(
-                    f,
-                    "{len} bytes is not a whole number of {record}-byte records"
-                )
-            }
-            WireError::Flag { job, value } => {
-                write!(
-                    f,
-                    "job {job}: flag byte {value:#04x} has unknown bits (known: 0x01 \
-                     noise-free, 0x02 falls only)"
-                )
-            }
-            WireError::OutcomeFlag { outcome, value } => {
-                write!(
-                    f,
-                    "outcome {outcome}: flag byte {value:#04x} has unknown bits (known: 0x01 \
-                     fell)"
-                )
-            }
-        }
-    }
-}
-
-impl std::error::Error for WireError {}
+pub use crate::mpi_error::{MpiError, WireError};
 
 /// Bit 0 of a job's flag byte: [`Job::quiet`].
 pub const FLAG_QUIET: u8 = 0x01;
@@ -562,7 +444,7 @@ impl Mpi {
                         continue;
                     };
                     let result = decode_jobs(&bytes)
-                        .map_err(|e| EvalError::Mpi(format!("bad batch: {e}")))
+                        .map_err(|e| EvalError::Mpi(MpiError::Batch(e)))
                         .and_then(|jobs| ev.evaluate(&jobs));
                     match result {
                         Ok(outcomes) => {
@@ -904,13 +786,12 @@ impl Evaluator for MpiEvaluator {
             return local.evaluate(jobs);
         }
         if let Some(e) = self.fault() {
-            return Err(EvalError::Mpi(e.to_string()));
+            return Err(EvalError::Mpi(e));
         }
         let mut st = self.state.borrow_mut();
         self.run_jobs(&mut st, jobs).map_err(|e| {
-            let msg = e.to_string();
-            *self.fault.borrow_mut() = Some(e);
-            EvalError::Mpi(msg)
+            *self.fault.borrow_mut() = Some(e.clone());
+            EvalError::Mpi(e)
         })
     }
 }

@@ -53,7 +53,11 @@ fn to_genes(x: &[f64]) -> [f32; GENOME_LEN] {
 impl Search {
     /// The search a configuration describes, at generation 0.
     pub fn new(config: &Config) -> Search {
-        let mean0 = initial_mean(config.search.problem);
+        let mean0 = config
+            .search
+            .start
+            .clone()
+            .unwrap_or_else(|| initial_mean(config.search.problem));
         let n = config.search.population;
         match config.search.strategy {
             StrategyKind::Cmaes => {

@@ -13,6 +13,7 @@ pub fn episode_config(noise: NoiseLevel, robot: Robot, duration_s: f64) -> Episo
     cfg.sim.backlash_rad = (robot.backlash_deg as f32).to_radians();
     cfg.sim.compliance_slope = robot.compliance_slope;
     cfg.sim.servo = robot.servo;
+    cfg.sim.engine = robot.engine;
     cfg.duration_s = duration_s;
     cfg
 }

@@ -713,3 +713,57 @@ fn the_committed_validation_reports_are_reproduced_by_their_genomes() {
         );
     }
 }
+
+/// `--from G` starts the search at G's genes (kept in the run's config.toml); a file that
+/// is no genome is refused with a clear error, and no run directory is left behind.
+#[test]
+fn from_a_genome_starts_there_and_a_bad_file_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut config = tiny_walk(StrategyKind::Cmaes);
+    config.run.generations = 1;
+    config.select.finalists = 0;
+    let cfg_path = tmp.path().join("tiny.toml");
+    std::fs::write(&cfg_path, config.to_toml()).unwrap();
+    let runs = tmp.path().join("runs");
+    let walker = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/walker.json");
+
+    let status = evolve_bin()
+        .args([
+            "--quiet",
+            "--no-validate",
+            "--name",
+            "from",
+            "--from",
+            walker,
+        ])
+        .arg("--config")
+        .arg(&cfg_path)
+        .arg("--runs-dir")
+        .arg(&runs)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let saved =
+        Config::from_toml(&std::fs::read_to_string(runs.join("from").join("config.toml")).unwrap())
+            .unwrap();
+    let g = controller::Genome::from_json(&std::fs::read_to_string(walker).unwrap()).unwrap();
+    let start: Vec<f64> = g.genes().iter().map(|v| f64::from(*v)).collect();
+    assert_eq!(saved.search.start.as_deref(), Some(&start[..]));
+
+    let bad = tmp.path().join("bad.json");
+    std::fs::write(&bad, "{\"genes\": [1, 2").unwrap();
+    let out = evolve_bin()
+        .args(["--quiet", "--name", "bad", "--from"])
+        .arg(&bad)
+        .arg("--runs-dir")
+        .arg(&runs)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--from") && err.contains("not a genome file"),
+        "{err}"
+    );
+    assert!(!runs.join("bad").exists());
+}

@@ -225,11 +225,6 @@ pub fn build_engine(
                 "the MuJoCo engine models the AX-12 servo only (no --servo ideal)",
             ))
         }
-        EngineKind::Mujoco if cfg.torso_mass_scale != 1.0 || cfg.torso_com_offset_m != [0.0; 3] => {
-            Err(WorldError::BadConfig(
-                "the MuJoCo engine has the URDF's torso only (no torso mass scale or CoM offset)",
-            ))
-        }
         #[cfg(feature = "mujoco")]
         EngineKind::Mujoco => Ok(Box::new(crate::mujoco::MujocoWorld::new(
             model,

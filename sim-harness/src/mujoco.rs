@@ -83,6 +83,9 @@ pub fn mjcf(
         robot: &robot,
         model,
         params,
+        root: root_name,
+        torso_mass_scale: f64::from(cfg.torso_mass_scale),
+        torso_com_offset_m: cfg.torso_com_offset_m.map(f64::from),
     };
     ctx.body(&mut x, root_name, None, [0.0, 0.0, lift], fixed_root, 2)?;
     x.push_str("  </worldbody>\n</mujoco>\n");
@@ -93,6 +96,12 @@ struct Ctx<'a> {
     robot: &'a urdf_rs::Robot,
     model: &'a RobotModel,
     params: &'a [Ax12Params],
+    /// The root link (the torso), whose inertial `SimConfig::torso_mass_scale` and
+    /// `torso_com_offset_m` change, as `world.rs`'s `scale_torso` does for rapier: mass and
+    /// inertia times the scale, the centre of mass moved in the link's frame.
+    root: &'a str,
+    torso_mass_scale: f64,
+    torso_com_offset_m: [f64; 3],
 }
 
 impl Ctx<'_> {
@@ -152,7 +161,12 @@ impl Ctx<'_> {
             }
         }
         let i = &l.inertial;
-        let ip = i.origin.xyz.0;
+        let (k, offset) = if link == self.root {
+            (self.torso_mass_scale, self.torso_com_offset_m)
+        } else {
+            (1.0, [0.0; 3])
+        };
+        let ip = [0, 1, 2].map(|a| i.origin.xyz.0[a] + offset[a]);
         let t = &i.inertia;
         // The URDF tensor is in the inertial frame; MJCF's `fullinertia` is in the body
         // frame: I_body = R·I·Rᵀ.
@@ -161,7 +175,8 @@ impl Ctx<'_> {
             [t.ixx, t.ixy, t.ixz],
             [t.ixy, t.iyy, t.iyz],
             [t.ixz, t.iyz, t.izz],
-        ];
+        ]
+        .map(|row| row.map(|v| v * k));
         let mut b = [[0.0f64; 3]; 3];
         for (u, row) in b.iter_mut().enumerate() {
             for (v, out) in row.iter_mut().enumerate() {
@@ -175,7 +190,16 @@ impl Ctx<'_> {
         let _ = writeln!(
             x,
             r#"{pad}  <inertial pos="{} {} {}" mass="{}" fullinertia="{} {} {} {} {} {}"/>"#,
-            ip[0], ip[1], ip[2], i.mass.value, b[0][0], b[1][1], b[2][2], b[0][1], b[0][2], b[1][2]
+            ip[0],
+            ip[1],
+            ip[2],
+            i.mass.value * k,
+            b[0][0],
+            b[1][1],
+            b[2][2],
+            b[0][1],
+            b[0][2],
+            b[1][2]
         );
         let (contype, conaffinity) = match self
             .model

@@ -133,8 +133,23 @@ fn the_rig_gives_the_same_datasheet_figures_in_both_engines() {
 
 /// Torso height at the end and horizontal torso drift over the run, m.
 fn stand_or_march(engine: EngineKind, genome: &controller::Genome) -> (f32, f32, f32) {
+    stand_or_march_with(engine, genome, 1.0, [0.0; 3])
+}
+
+/// [`stand_or_march`] with the torso's mass and inertia scaled by `k` and its centre of
+/// mass moved by `offset_m`.
+fn stand_or_march_with(
+    engine: EngineKind,
+    genome: &controller::Genome,
+    k: f32,
+    offset_m: [f32; 3],
+) -> (f32, f32, f32) {
     let c = EpisodeConfig {
-        sim: cfg(engine),
+        sim: SimConfig {
+            torso_mass_scale: k,
+            torso_com_offset_m: offset_m,
+            ..cfg(engine)
+        },
         duration_s: 20.0,
         ..EpisodeConfig::default()
     };
@@ -167,6 +182,29 @@ fn standing_and_marching_agree_across_the_engines() {
         let drift = ((dx_r - dx_m).powi(2) + (dy_r - dy_m).powi(2)).sqrt();
         assert!(drift < 0.02, "{name}: drift differs by {drift}");
     }
+}
+
+/// The torso randomisation (`[randomize]`, the matrix's "torso mass +15 %" row) acts in
+/// MuJoCo as in rapier: a torso 30 % heavier with its centre of mass 8 mm forward marches
+/// the same in both, and differently from the nominal torso.
+#[test]
+fn a_heavier_torso_marches_alike_in_both_engines() {
+    let g = sim_harness::gaits::marching();
+    let (z_r, dx_r, dy_r) = stand_or_march_with(EngineKind::Rapier, &g, 1.3, [0.008, 0.0, 0.0]);
+    let (z_m, dx_m, dy_m) = stand_or_march_with(EngineKind::Mujoco, &g, 1.3, [0.008, 0.0, 0.0]);
+    let (z_n, dx_n, dy_n) = stand_or_march(EngineKind::Mujoco, &g);
+    eprintln!(
+        "torso x1.3, +8 mm: height {z_r:.4} / {z_m:.4} m, drift ({dx_r:+.4}, {dy_r:+.4}) / ({dx_m:+.4}, {dy_m:+.4}) m \
+         (rapier / MuJoCo); nominal torso in MuJoCo {z_n:.4} m, ({dx_n:+.4}, {dy_n:+.4}) m"
+    );
+    assert!((z_r - z_m).abs() < 0.005, "{z_r} {z_m}");
+    let drift = ((dx_r - dx_m).powi(2) + (dy_r - dy_m).powi(2)).sqrt();
+    assert!(drift < 0.02, "drift differs by {drift}");
+    // The change reached MuJoCo's model: the march is not the nominal one.
+    assert!(
+        (z_m - z_n).abs() > 1e-4 || (dx_m - dx_n).abs() > 1e-3 || (dy_m - dy_n).abs() > 1e-3,
+        "the torso change made no difference in MuJoCo"
+    );
 }
 
 #[test]
