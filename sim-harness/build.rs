@@ -1,7 +1,8 @@
-//! With the feature `mujoco`: an rpath to the directory of the MuJoCo library that
-//! `MUJOCO_DYNAMIC_LINK_DIR/libmujoco.so` points at (the PyPI wheel's, see `mujoco-env.sh`),
-//! so this package's binaries and tests find `libmujoco.so.<version>` without
-//! LD_LIBRARY_PATH. Without the feature it does nothing.
+// With the feature `mujoco`: an rpath to the directory of the MuJoCo library that
+// `MUJOCO_DYNAMIC_LINK_DIR/libmujoco.so` points at (the PyPI wheel's, see `mujoco-env.sh`),
+// so this package's binaries and tests find `libmujoco.so.<version>` without
+// LD_LIBRARY_PATH. Without the feature it does nothing. evolve's build.rs includes this
+// file (plain comments, not `//!`, so that it can).
 
 fn main() {
     println!("cargo:rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
