@@ -12,9 +12,13 @@
 //!    then one controller step per net update, each a SYNC_WRITE of Goal Position
 //!    (with a bus rate above the net rate, linearly interpolated goals between
 //!    them). Monitoring reads ([`Monitoring`]) watch the servos between writes.
+//!    A closed-loop genome reads its sensors before every net update
+//!    ([`run_sensed`], [`sensing`]): the IMU (found after the servo checks, its gyro
+//!    bias measured standing still after the settle) and both ankles' Present Load.
 //! 6. **Safe stop** on the end of the run, the stop flag, a servo error bit, a
-//!    reading out of the profile's range, or a silent servo: the last goals again,
-//!    held for [`Settings::hold_s`], then torque off (a broadcast, then each servo).
+//!    reading out of the profile's range, a silent servo or failed sensors: the last
+//!    goals again, held for [`Settings::hold_s`], then torque off (a broadcast, then
+//!    each servo).
 //!
 //! Every goal is [`GoalLimits::goal`] of a controller target, so a PC and a
 //! Cortex-M put the same ticks on the wire for the same genome.
@@ -47,6 +51,7 @@
 #![warn(missing_docs)]
 
 mod run;
+pub mod sensing;
 
 use core::fmt;
 use core::time::Duration;
@@ -56,7 +61,10 @@ use servo_bus::bus::ServoState;
 use servo_bus::startup::{GoalLimits, Profile, ProfileError, ServoInfo, StartupError};
 use servo_bus::{Clock, Id, Instant, PositionTicks, StatusError};
 
-pub use run::{run, run_file};
+use crate::sensing::{SensorFault as Fault, SensorStats as Stats};
+
+pub use run::{run, run_file, run_file_sensed, run_sensed};
+pub use sensing::{BusImu, ImuError, ImuSample, ImuSource, SensorFault, SensorStats, Sensors};
 pub use servo_bus::startup::Reading;
 
 /// Waits for the schedule: the one thing besides the bus that a host or a board
@@ -169,6 +177,9 @@ pub enum StopReason {
         /// The servo.
         id: Id,
     },
+    /// A closed-loop genome's sensors failed ([`sensing`]): the IMU or an ankle load
+    /// missed two reads in a row, or the IMU read garbage or reported an error.
+    Sensor(Fault),
 }
 
 impl fmt::Display for StopReason {
@@ -191,6 +202,7 @@ impl fmt::Display for StopReason {
                 v % 10
             ),
             StopReason::Silent { id } => write!(f, "servo {id} stopped answering"),
+            StopReason::Sensor(fault) => write!(f, "sensors failed: {fault}"),
         }
     }
 }
@@ -223,6 +235,9 @@ pub enum Error<E> {
     ServoId(u8),
     /// A servo failed its check or configuration; torque was not turned on.
     Startup(StartupError<E>),
+    /// A closed-loop genome's IMU is missing or is not an IMU ([`ImuSource::start`]);
+    /// torque was not turned on.
+    Sensor(Fault),
     /// The bus failed; torque off was tried and may not have reached every servo.
     Bus {
         /// When.
@@ -241,6 +256,7 @@ impl<E: fmt::Debug> fmt::Display for Error<E> {
             Error::Profile(e) => write!(f, "{e}"),
             Error::ServoId(id) => write!(f, "the layout names servo ID {id}, not 0-253"),
             Error::Startup(e) => write!(f, "start-up: {e}"),
+            Error::Sensor(e) => write!(f, "start-up: {e}"),
             Error::Bus { phase, error } => write!(f, "bus failed during {phase:?}: {error}"),
         }
     }
@@ -297,6 +313,23 @@ pub enum Event<'a> {
     },
     /// A monitoring read was answered.
     Sample(&'a Sample),
+    /// The gyro bias was measured (closed-loop genomes), standing still after the settle.
+    GyroBias {
+        /// The bias given to the controller, raw.
+        raw: [i16; 3],
+        /// Readings averaged.
+        samples: u16,
+    },
+    /// The sensors were read for a net update (closed-loop genomes): what the
+    /// controller steps with next.
+    Sensed {
+        /// The readings, heading setpoint included.
+        sensors: &'a Sensors,
+        /// Bus time of the reads.
+        bus_time: Duration,
+        /// Whether a read missed and its last good value was used instead.
+        reused: bool,
+    },
     /// The gait stopped; the safe stop follows.
     Stopping(StopReason),
 }
@@ -333,6 +366,9 @@ pub struct Report<const J: usize> {
     /// Interpolated or ramp writes skipped because their slot had already passed
     /// (net updates are always sent, late or not).
     pub skipped: u64,
+    /// The sensor reads, for a closed-loop genome; `None` for an open-loop one, which
+    /// reads no sensor.
+    pub sensors: Option<Stats>,
 }
 
 impl<const J: usize> Report<J> {

@@ -1,14 +1,15 @@
 //! The sequence itself: [`run`] and [`run_file`].
 
-use core::sync::atomic::{AtomicBool, Ordering};
+use core::sync::atomic::{AtomicBool, AtomicI16, Ordering};
 use core::time::Duration;
 
-use controller::{Controller, Genome, GenomeFile, JointLayout};
+use controller::{Controller, Genome, GenomeFile, JointLayout, Sensors};
 use embedded_io::{Read, ReadReady, Write};
 use servo_bus::bus::{Bus, Config, ServoState};
-use servo_bus::startup::{self, GoalLimits, Health, Profile};
-use servo_bus::{Clock, Id, Instant, PositionTicks};
+use servo_bus::startup::{self, GoalLimits, Health, Profile, StartupError};
+use servo_bus::{Clock, Id, Instant, PositionTicks, StatusError, registers};
 
+use crate::sensing::{self, BusImu, ImuError, ImuSample, ImuSource, SensorFault, SensorStats};
 use crate::{Error, Event, Monitoring, Pace, Phase, Report, Sample, Settings, StopReason};
 
 /// [`run`] with a genome file's bytes (flash, a file): they must parse for the layout
@@ -32,8 +33,42 @@ where
     run(bus, &genome, layout, settings, pace, stop, observe)
 }
 
+/// [`run_sensed`] with a genome file's bytes, checked as [`run_file`] does.
+#[allow(clippy::too_many_arguments)]
+pub fn run_file_sensed<T, C, P, S, const J: usize>(
+    bus: &mut Bus<T, C>,
+    genome: &[u8],
+    layout: &JointLayout<J>,
+    settings: &Settings,
+    imu: &mut S,
+    heading_cdeg: &AtomicI16,
+    pace: &mut P,
+    stop: &AtomicBool,
+    observe: &mut dyn FnMut(Event<'_>),
+) -> Result<Report<J>, Error<T::Error>>
+where
+    T: Read + Write + ReadReady,
+    C: Clock,
+    P: Pace,
+    S: ImuSource,
+{
+    let genome = GenomeFile::parse_for(genome, layout).map_err(Error::Genome)?;
+    run_sensed(
+        bus,
+        &genome,
+        layout,
+        settings,
+        imu,
+        heading_cdeg,
+        pace,
+        stop,
+        observe,
+    )
+}
+
 /// Walks `genome` on the servos of `layout`: check, configure, hold, ramp, gait, safe
-/// stop (see the crate documentation).
+/// stop (see the crate documentation). A closed-loop genome reads the bus IMU at ID 100
+/// ([`BusImu`]) and walks heading 0: [`run_sensed`] with those.
 ///
 /// Returns the report once the safe stop is done, whatever its reason; errors before
 /// anything moved ([`Error::Controller`], [`Error::Startup`], …) and bus failures
@@ -54,6 +89,60 @@ where
     C: Clock,
     P: Pace,
 {
+    let heading = AtomicI16::new(0);
+    let mut imu = BusImu::default();
+    run_sensed(
+        bus, genome, layout, settings, &mut imu, &heading, pace, stop, observe,
+    )
+}
+
+/// [`run`] with the sensors of a closed-loop genome from `imu` and the heading setpoint
+/// (centidegrees, counterclockwise from the heading at start-up) read from
+/// `heading_cdeg` at every net update, so another thread or an interrupt can change it
+/// while the robot walks.
+///
+/// For a closed-loop genome ([`Genome::is_closed_loop`]):
+///
+/// - after the servo checks, [`ImuSource::start`] must find the IMU, or
+///   [`Error::Sensor`] with torque never on;
+/// - after the settle, standing still on step 0, [`sensing::GYRO_BIAS_SAMPLES`] IMU
+///   readings are averaged into the gyro bias ([`Controller::set_gyro_bias_raw`]); step 0
+///   waits for them if they take longer than the bus period before it;
+/// - before every net update (not step 0, which is the starting pose), shortly before its
+///   deadline: one IMU read, one Present Load read (registers 40–41) of each ankle-pitch
+///   servo, then [`Controller::step_with`], and the goals of that very update carry its
+///   targets. With a bus rate above the net rate the slots in between repeat them: the
+///   next targets depend on readings not yet taken, so there is nothing to interpolate
+///   towards.
+///
+/// **A missed read** (a timeout, a damaged reply, a stale IMU sample) **reuses the last
+/// good value once**; a second miss in a row of the same device is a safe stop
+/// ([`StopReason::Sensor`]). One damaged reply on a half-duplex bus happens and costs the
+/// controller a reading 100 ms old, which a gait evolved with sensor noise rides out;
+/// two in a row leave it blind for 200 ms, long enough to fall. Error bits, a stuck IMU
+/// ([`ImuSample::is_stuck`]) or a servo error bit on a load read stop at once. A load
+/// missed before any was read counts as 0 (no load).
+///
+/// An open-loop genome calls neither `imu` nor reads a load: its bus traffic is
+/// [`run`]'s, byte for byte.
+#[allow(clippy::too_many_arguments)]
+pub fn run_sensed<T, C, P, S, const J: usize>(
+    bus: &mut Bus<T, C>,
+    genome: &Genome,
+    layout: &JointLayout<J>,
+    settings: &Settings,
+    imu: &mut S,
+    heading_cdeg: &AtomicI16,
+    pace: &mut P,
+    stop: &AtomicBool,
+    observe: &mut dyn FnMut(Event<'_>),
+) -> Result<Report<J>, Error<T::Error>>
+where
+    T: Read + Write + ReadReady,
+    C: Clock,
+    P: Pace,
+    S: ImuSource,
+{
     // Everything that can be refused is refused before a byte is sent.
     let mut controller = Controller::new(genome, layout).map_err(Error::Controller)?;
     let profile = settings.profile;
@@ -65,12 +154,28 @@ where
     for (id, joint) in ids.iter_mut().zip(&layout.joints) {
         *id = Id::servo(joint.servo_id).map_err(|_| Error::ServoId(joint.servo_id))?;
     }
+    let ankles = match controller.is_closed_loop() {
+        true => Some(sensing::ankle_pitch_indices(layout).ok_or(Error::Settings(
+            "a closed-loop genome reads the loads of the layout's l_ankle_pitch and \
+             r_ankle_pitch joints, and this layout has not both",
+        ))?),
+        false => None,
+    };
 
     // 1. Check every servo before anything is written.
     let ranges = core::array::from_fn(|k| (layout.joints[k].min_rad, layout.joints[k].max_rad));
     let checked = startup::check_all(bus, &ids, &ranges, &profile, &mut |info| {
         observe(Event::Checked(info))
     })?;
+    // The IMU too, for a closed-loop genome, before anything is written to a servo.
+    if ankles.is_some() {
+        match imu.start(bus, &profile) {
+            Ok(()) => {}
+            Err(ImuError::Missed) => return Err(Error::Sensor(SensorFault::ImuSilent)),
+            Err(ImuError::Fault(f)) => return Err(Error::Sensor(f)),
+            Err(ImuError::Link(e)) => return Err(Error::Startup(StartupError::Bus(e))),
+        }
+    }
     // 2. Configure.
     startup::configure_all(bus, &checked.servos, &profile)?;
     observe(Event::Configured);
@@ -83,8 +188,27 @@ where
     let settle_slots = ceil(f64::from(settings.settle_s) / period);
 
     let now = bus.clock_mut().now();
+    let sense = ankles.map(|[left, right]| Sense {
+        imu,
+        heading: heading_cdeg,
+        ankles: [ids[left], ids[right]],
+        imu_last: ImuSample::default(),
+        imu_missed: 0,
+        imu_stale: false,
+        loads_last: [0; 2],
+        loads_missed: [0; 2],
+        gyro_bias_raw: [0; 3],
+        bias_samples: 0,
+        updates: 0,
+        reused: 0,
+        min: Duration::MAX,
+        max: Duration::ZERO,
+        total: Duration::ZERO,
+        lead: Duration::from_millis(2),
+    });
     let mut w = Walk {
         bus,
+        sense,
         pace,
         stop,
         observe,
@@ -147,6 +271,7 @@ where
         max_late: gait.max_late,
         overruns: gait.overruns,
         skipped: w.skipped,
+        sensors: w.sense.as_ref().map(|s| s.stats(w.wall(1.0 / net_rate))),
     })
 }
 
@@ -234,8 +359,59 @@ enum Stretch {
 
 type Failed<E> = (Phase, servo_bus::Error<E>);
 
-struct Walk<'a, T, C, P, const J: usize> {
+/// The sensor side of a closed-loop walk.
+struct Sense<'a, S> {
+    imu: &'a mut S,
+    heading: &'a AtomicI16,
+    /// The left and right ankle-pitch servos.
+    ankles: [Id; 2],
+    /// The last good IMU sample, and misses in a row since.
+    imu_last: ImuSample,
+    imu_missed: u8,
+    /// Whether the last miss was a stale sample (not a silence).
+    imu_stale: bool,
+    /// The last good loads, and misses in a row since, left and right.
+    loads_last: [u16; 2],
+    loads_missed: [u8; 2],
+    gyro_bias_raw: [i16; 3],
+    bias_samples: u16,
+    updates: u64,
+    reused: u64,
+    min: Duration,
+    max: Duration,
+    total: Duration,
+    /// How long before a net update's deadline the reads start: the longest they took
+    /// so far, plus a margin, at most half a bus period.
+    lead: Duration,
+}
+
+impl<S> Sense<'_, S> {
+    fn stats(&self, net_period: Duration) -> SensorStats {
+        let n = u32::try_from(self.updates).unwrap_or(u32::MAX).max(1);
+        SensorStats {
+            gyro_bias_raw: self.gyro_bias_raw,
+            bias_samples: self.bias_samples,
+            updates: self.updates,
+            reused: self.reused,
+            min: if self.updates == 0 {
+                Duration::ZERO
+            } else {
+                self.min
+            },
+            mean: self.total / n,
+            max: self.max,
+            net_period,
+        }
+    }
+}
+
+/// Misses in a row of one sensor that stop the walk: the first reuses the last reading.
+const SENSOR_MISSES_TO_STOP: u8 = 2;
+
+struct Walk<'a, T, C, P, S, const J: usize> {
     bus: &'a mut Bus<T, C>,
+    /// For a closed-loop genome.
+    sense: Option<Sense<'a, S>>,
     pace: &'a mut P,
     stop: &'a AtomicBool,
     observe: &'a mut dyn FnMut(Event<'_>),
@@ -263,11 +439,12 @@ struct Walk<'a, T, C, P, const J: usize> {
     skipped: u64,
 }
 
-impl<T, C, P, const J: usize> Walk<'_, T, C, P, J>
+impl<T, C, P, S, const J: usize> Walk<'_, T, C, P, S, J>
 where
     T: Read + Write + ReadReady,
     C: Clock,
     P: Pace,
+    S: ImuSource,
 {
     /// Wall time for `robot_s` seconds of robot time.
     fn wall(&self, robot_s: f64) -> Duration {
@@ -314,7 +491,7 @@ where
         self.gait_origin = origin + self.wall(plan.period * (ramp_end + 1) as f64);
         let limits = self.limits;
         let (start, step0, ramp_slots) = (plan.start, plan.step0, plan.ramp_slots);
-        let mut ramp_goals = |i: u64| -> [PositionTicks; J] {
+        let mut ramp_goals = |i: u64, _: Option<&Sensors>| -> [PositionTicks; J] {
             let f = ((i + 1) as f32 / ramp_slots as f32).min(1.0);
             startup::ramp_goals(&limits, start, step0, f)
         };
@@ -331,6 +508,17 @@ where
         if let Some(reason) = d.stopped {
             return Ok((reason, gait));
         }
+        // A closed-loop genome: the gyro bias, standing still on step 0. Step 0 waits
+        // for it if it took longer than the bus period before it.
+        if self.sense.is_some() {
+            let bias = self.calibrate().map_err(ramp)?;
+            match bias {
+                Ok(raw) => controller.set_gyro_bias_raw(raw),
+                Err(reason) => return Ok((reason, gait)),
+            }
+            let now = self.bus.clock_mut().now();
+            self.gait_origin = self.gait_origin.max(now);
+        }
 
         // 5. The gait, from the next slot: slot k is net update k / sub, k % sub
         // interpolation steps on. Step 0 first, then one controller step per net update.
@@ -342,10 +530,20 @@ where
         let slots = plan
             .net_updates
             .map_or(u64::MAX, |n| n.saturating_mul(sub) + 1);
+        let closed = self.sense.is_some();
         let mut current = *controller.targets();
-        let mut next = *controller.step();
+        // Open loop: one net update ahead, to interpolate towards it.
+        let mut next = if closed { current } else { *controller.step() };
         let mut loaded = 0u64;
-        let mut gait_goals = |k: u64| -> [PositionTicks; J] {
+        let mut gait_goals = |k: u64, sensed: Option<&Sensors>| -> [PositionTicks; J] {
+            if closed {
+                // Each net update's targets from the readings taken just before it; the
+                // slots in between repeat them.
+                if let Some(s) = sensed {
+                    current = *controller.step_with(s);
+                }
+                return core::array::from_fn(|j| limits[j].goal(current[j]));
+            }
             let n = k / sub;
             while loaded < n {
                 current = next;
@@ -391,7 +589,7 @@ where
         end: u64,
         period: f64,
         stretch: Stretch,
-        goals: &mut dyn FnMut(u64) -> [PositionTicks; J],
+        goals: &mut dyn FnMut(u64, Option<&Sensors>) -> [PositionTicks; J],
     ) -> Result<Drive, servo_bus::Error<T::Error>> {
         let mut d = Drive {
             stopped: None,
@@ -406,12 +604,38 @@ where
         while k < end {
             let deadline = origin + self.wall(period * k as f64);
             let next_deadline = origin + self.wall(period * (k + 1) as f64);
+            let i = k - first;
+            // A closed-loop net update (not step 0) reads the sensors first, `lead` before
+            // its deadline, so that its write stays on time.
+            let sense_slot = match (stretch, &self.sense) {
+                (Stretch::Gait { sub }, Some(_)) => i > 0 && i % sub == 0,
+                _ => false,
+            };
+            let busy_from = match &self.sense {
+                Some(sense) if sense_slot => Instant::from_micros(
+                    deadline
+                        .total_micros()
+                        .saturating_sub(u64::try_from(sense.lead.as_micros()).unwrap_or(0)),
+                ),
+                _ => deadline,
+            };
             if let Monitoring::Rate { sweeps_hz } = self.monitoring {
                 if let Some(reason) =
-                    self.monitor_rate(sweeps_hz, &mut last_credit_at, deadline, bus_period)?
+                    self.monitor_rate(sweeps_hz, &mut last_credit_at, busy_from, bus_period)?
                 {
                     d.stopped = Some(reason);
                     return Ok(d);
+                }
+            }
+            let mut sensed = None;
+            if sense_slot {
+                self.pace.wait_until(self.bus.clock_mut(), busy_from);
+                match self.read_sensors(bus_period)? {
+                    Ok(s) => sensed = Some(s),
+                    Err(reason) => {
+                        d.stopped = Some(reason);
+                        return Ok(d);
+                    }
                 }
             }
             self.pace.wait_until(self.bus.clock_mut(), deadline);
@@ -420,7 +644,6 @@ where
                 return Ok(d);
             }
             let now = self.bus.clock_mut().now();
-            let i = k - first;
             let skippable = k + 1 < end
                 && match stretch {
                     Stretch::Ramp => true,
@@ -432,7 +655,7 @@ where
                 continue;
             }
             let late = now - deadline;
-            let g = goals(i);
+            let g = goals(i, sensed.as_ref());
             if let Stretch::Gait { .. } = stretch {
                 if i == 0 {
                     startup::set_moving_speed(self.bus, &self.ids, self.profile.moving_speed)?;
@@ -456,6 +679,141 @@ where
             }
         }
         Ok(d)
+    }
+
+    /// The gyro bias: the rounded mean of [`sensing::GYRO_BIAS_SAMPLES`] IMU readings in a
+    /// row, or why the IMU cannot give them (two misses in a row, a fault, a sample count
+    /// that never moved).
+    fn calibrate(&mut self) -> Result<Result<[i16; 3], StopReason>, servo_bus::Error<T::Error>> {
+        let Some(sense) = self.sense.as_mut() else {
+            return Ok(Ok([0; 3]));
+        };
+        let mut sum = [0i32; 3];
+        let mut n = 0u16;
+        let mut missed = 0u8;
+        let mut first_count = None;
+        let mut moved = false;
+        while n < sensing::GYRO_BIAS_SAMPLES {
+            match sense.imu.read(self.bus) {
+                Ok(s) if s.is_stuck() => return Ok(Err(StopReason::Sensor(SensorFault::ImuStuck))),
+                Ok(s) => {
+                    for (acc, g) in sum.iter_mut().zip(s.gyro_raw) {
+                        *acc += i32::from(g);
+                    }
+                    n += 1;
+                    missed = 0;
+                    match (first_count, s.sample_count) {
+                        (None, c) => first_count = Some(c),
+                        (Some(a), b) => moved |= a != b,
+                    }
+                    sense.imu_last = s;
+                }
+                Err(ImuError::Missed) => {
+                    missed += 1;
+                    if missed >= SENSOR_MISSES_TO_STOP {
+                        return Ok(Err(StopReason::Sensor(SensorFault::ImuSilent)));
+                    }
+                }
+                Err(ImuError::Fault(f)) => return Ok(Err(StopReason::Sensor(f))),
+                Err(ImuError::Link(e)) => return Err(e),
+            }
+        }
+        // A device with a sample counter whose count never moved over the whole burst is
+        // not sampling.
+        if matches!(first_count, Some(Some(_))) && !moved {
+            return Ok(Err(StopReason::Sensor(SensorFault::ImuStale)));
+        }
+        let bias = sensing::bias_from_sum(sum, n);
+        sense.gyro_bias_raw = bias;
+        sense.bias_samples = n;
+        (self.observe)(Event::GyroBias {
+            raw: bias,
+            samples: n,
+        });
+        Ok(Ok(bias))
+    }
+
+    /// One net update's readings: the IMU, then each ankle's Present Load, with the
+    /// heading setpoint of now (see [`run_sensed`] for the rule on misses).
+    fn read_sensors(
+        &mut self,
+        bus_period: Duration,
+    ) -> Result<Result<Sensors, StopReason>, servo_bus::Error<T::Error>> {
+        let Some(sense) = self.sense.as_mut() else {
+            return Ok(Ok(Sensors::LEVEL));
+        };
+        let started = self.bus.clock_mut().now();
+        let mut reused = false;
+        let fresh = match sense.imu.read(self.bus) {
+            Ok(s) if s.is_stuck() => return Ok(Err(StopReason::Sensor(SensorFault::ImuStuck))),
+            Ok(s) if s.sample_count.is_some() && s.sample_count == sense.imu_last.sample_count => {
+                sense.imu_stale = true;
+                false
+            }
+            Ok(s) => {
+                sense.imu_last = s;
+                true
+            }
+            Err(ImuError::Missed) => {
+                sense.imu_stale = false;
+                false
+            }
+            Err(ImuError::Fault(f)) => return Ok(Err(StopReason::Sensor(f))),
+            Err(ImuError::Link(e)) => return Err(e),
+        };
+        if fresh {
+            sense.imu_missed = 0;
+        } else {
+            sense.imu_missed += 1;
+            reused = true;
+            if sense.imu_missed >= SENSOR_MISSES_TO_STOP {
+                let fault = if sense.imu_stale {
+                    SensorFault::ImuStale
+                } else {
+                    SensorFault::ImuSilent
+                };
+                return Ok(Err(StopReason::Sensor(fault)));
+            }
+        }
+        for k in 0..2 {
+            let id = sense.ankles[k];
+            match self.bus.read_register(id, &registers::PRESENT_LOAD) {
+                Ok(raw) => {
+                    sense.loads_last[k] = raw;
+                    sense.loads_missed[k] = 0;
+                }
+                Err(servo_bus::Error::Servo { error, .. }) if error != StatusError::CHECKSUM => {
+                    return Ok(Err(StopReason::ServoError { id, error }));
+                }
+                Err(e) if e.is_transient() => {
+                    sense.loads_missed[k] += 1;
+                    reused = true;
+                    if sense.loads_missed[k] >= SENSOR_MISSES_TO_STOP {
+                        return Ok(Err(StopReason::Sensor(SensorFault::LoadSilent { id })));
+                    }
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        let sensors = Sensors {
+            gyro_raw: sense.imu_last.gyro_raw,
+            accel_raw: sense.imu_last.accel_raw,
+            foot_load_raw: sense.loads_last,
+            heading_setpoint_cdeg: sense.heading.load(Ordering::Relaxed),
+        };
+        let took = self.bus.clock_mut().now() - started;
+        sense.updates += 1;
+        sense.reused += u64::from(reused);
+        sense.min = sense.min.min(took);
+        sense.max = sense.max.max(took);
+        sense.total += took;
+        sense.lead = (sense.max + Duration::from_micros(500)).min(bus_period / 2);
+        (self.observe)(Event::Sensed {
+            sensors: &sensors,
+            bus_time: took,
+            reused,
+        });
+        Ok(Ok(sensors))
     }
 
     fn send(&mut self, goals: &[PositionTicks; J]) -> Result<(), servo_bus::Error<T::Error>> {

@@ -80,7 +80,10 @@ fn main() -> ! {
             Event::Ramp { slots, .. } => log(format_args!("torque on, ramp {slots} ticks")),
             Event::Running { net_rate_hz, .. } => log(format_args!("running: {net_rate_hz} Hz")),
             Event::Stopping(r) => log(format_args!("stopping: {r:?}")),
-            Event::Wrote { .. } | Event::Sample(_) => {}
+            Event::GyroBias { raw, samples } => {
+                log(format_args!("gyro bias {raw:?} from {samples} readings"))
+            }
+            Event::Wrote { .. } | Event::Sample(_) | Event::Sensed { .. } => {}
         },
     );
     match result {
