@@ -3,19 +3,24 @@
 //! through [`supervisor::run`], the same sequence the firmware runs, with what a
 //! host adds: a run length in seconds, the monitoring rate, `std::thread` pacing,
 //! the schedule's lateness as percentiles, CSV rows of the monitoring reads and the
-//! exit status of each stop. The `play` binary is its command line.
+//! exit status of each stop. A closed-loop genome reads the bus IMU (ID 100) and the
+//! ankle loads before every net update, through [`supervisor::run_sensed`], walking the
+//! heading setpoint it is given (which a stdin command changes while it walks:
+//! [`parse_heading_command`]). The `play` binary is its command line.
 #![doc = include_str!("../README.md")]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, AtomicI16};
 use std::time::Duration;
 
 use controller::{Genome, JointLayout};
 use embedded_io::{Read, ReadReady, Write};
 use servo_bus::startup::Profile;
 use servo_bus::{Bus, Clock, Instant};
-use supervisor::{Event, Monitoring, Pace, Report, Sample, Settings, StopReason};
+use supervisor::{
+    BusImu, Event, Monitoring, Pace, Report, Sample, SensorStats, Settings, StopReason,
+};
 
 pub use supervisor::Error as PlayError;
 
@@ -118,15 +123,54 @@ impl Pace for ThreadSleep {
 }
 
 /// The `play` exit status for a stop reason: 0 finished, 10 a servo error, 11 a
-/// silent servo, 12 out of range, 130 interrupted.
+/// silent servo, 12 out of range, 13 failed sensors, 130 interrupted.
 pub fn exit_code(reason: &StopReason) -> u8 {
     match reason {
         StopReason::Finished => 0,
         StopReason::ServoError { .. } => 10,
         StopReason::Silent { .. } => 11,
         StopReason::OutOfRange { .. } => 12,
+        StopReason::Sensor(_) => 13,
         StopReason::Interrupted => 130,
     }
+}
+
+/// A heading in degrees (counterclockwise seen from above, 0 the heading at start-up)
+/// as the supervisor's setpoint: centidegrees in (−180°, 180°], rounded to the nearest.
+/// 190 is −170: the controller wraps the heading error anyway.
+pub fn heading_cdeg(degrees: f64) -> Result<i16, &'static str> {
+    if !degrees.is_finite() {
+        return Err("the heading must be a number of degrees");
+    }
+    let mut d = degrees % 360.0;
+    if d > 180.0 {
+        d -= 360.0;
+    } else if d <= -180.0 {
+        d += 360.0;
+    }
+    // Within ±18000 after the wrap.
+    Ok((d * 100.0).round() as i16)
+}
+
+/// One line of the heading commands `play` reads on stdin while it walks: `h D` or
+/// `heading D`, D in degrees ([`heading_cdeg`]); blank lines are `Ok(None)`.
+pub fn parse_heading_command(line: &str) -> Result<Option<i16>, String> {
+    let mut words = line.split_whitespace();
+    let Some(command) = words.next() else {
+        return Ok(None);
+    };
+    if command != "h" && command != "heading" {
+        return Err(format!(
+            "unknown command {command:?}: `h DEGREES` or `heading DEGREES`"
+        ));
+    }
+    let (Some(value), None) = (words.next(), words.next()) else {
+        return Err("`heading` takes one number of degrees".into());
+    };
+    let degrees: f64 = value
+        .parse()
+        .map_err(|_| format!("{value:?} is not a number of degrees"))?;
+    heading_cdeg(degrees).map(Some).map_err(String::from)
 }
 
 /// The CSV header matching [`csv_row`].
@@ -206,6 +250,25 @@ impl Timing {
     }
 }
 
+/// The sensor reads' bus time in one line: `imu+loads 0.90 ms/update (min 0.90, max
+/// 0.92) = 0.9 % of the 100 ms net period, bias [..] from 64 readings, 0 reused`.
+pub fn sensor_summary(s: &SensorStats) -> String {
+    let ms = |d: Duration| d.as_secs_f64() * 1e3;
+    format!(
+        "imu+loads {:.2} ms/update (min {:.2}, max {:.2}) = {:.1} % of the {:.0} ms net period; \
+         gyro bias {:?} from {} readings; {} updates, {} reused a missed read",
+        ms(s.mean),
+        ms(s.min),
+        ms(s.max),
+        100.0 * s.mean_fraction(),
+        ms(s.net_period),
+        s.gyro_bias_raw,
+        s.bias_samples,
+        s.updates,
+        s.reused
+    )
+}
+
 /// What [`play`] did: the supervisor's report and the schedule's lateness.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Played<const J: usize> {
@@ -215,9 +278,11 @@ pub struct Played<const J: usize> {
     pub timing: Timing,
 }
 
-/// Runs `genome` on the servos of `layout` through [`supervisor::run`] with
+/// Runs `genome` on the servos of `layout` through [`supervisor::run_sensed`] with
 /// [`Monitoring::Rate`], measuring the lateness of every gait goal write. `stop` is
-/// polled before every goal write: set it from a Ctrl-C handler.
+/// polled before every goal write: set it from a Ctrl-C handler. A closed-loop genome
+/// reads the bus IMU at ID 100 ([`BusImu`]) and walks the heading in `heading_cdeg`,
+/// read at every net update (store a new one from another thread to turn).
 #[allow(clippy::too_many_arguments)]
 pub fn play<T, C, P, const J: usize>(
     bus: &mut Bus<T, C>,
@@ -227,6 +292,7 @@ pub fn play<T, C, P, const J: usize>(
     config: &PlayConfig,
     pace: &mut P,
     stop: &AtomicBool,
+    heading_cdeg: &AtomicI16,
     observe: &mut dyn FnMut(Event<'_>),
 ) -> Result<Played<J>, PlayError<T::Error>>
 where
@@ -238,12 +304,23 @@ where
         .settings(profile, genome.net_rate_hz())
         .map_err(PlayError::Settings)?;
     let mut lateness = Vec::new();
-    let report = supervisor::run(bus, genome, layout, &settings, pace, stop, &mut |e| {
-        if let Event::Wrote { late } = e {
-            lateness.push(u32::try_from(late.as_micros()).unwrap_or(u32::MAX));
-        }
-        observe(e);
-    })?;
+    let mut imu = BusImu::default();
+    let report = supervisor::run_sensed(
+        bus,
+        genome,
+        layout,
+        &settings,
+        &mut imu,
+        heading_cdeg,
+        pace,
+        stop,
+        &mut |e| {
+            if let Event::Wrote { late } = e {
+                lateness.push(u32::try_from(late.as_micros()).unwrap_or(u32::MAX));
+            }
+            observe(e);
+        },
+    )?;
     let timing = Timing::from_lateness(lateness, report.overruns, report.skipped);
     Ok(Played { report, timing })
 }
@@ -263,6 +340,25 @@ mod tests {
         assert_eq!(t.last_tenth_mean, Duration::from_micros(95));
         assert_eq!((t.overruns, t.skipped), (2, 1));
         assert_eq!(Timing::from_lateness(Vec::new(), 0, 3).skipped, 3);
+    }
+
+    #[test]
+    fn heading_commands_parse_and_wrap() {
+        assert_eq!(parse_heading_command("h 30"), Ok(Some(3000)));
+        assert_eq!(parse_heading_command("  heading -12.345 "), Ok(Some(-1235)));
+        assert_eq!(parse_heading_command("h 190"), Ok(Some(-17000)));
+        assert_eq!(parse_heading_command("h -180"), Ok(Some(18000)));
+        assert_eq!(parse_heading_command("h 720.5"), Ok(Some(50)));
+        assert_eq!(parse_heading_command(""), Ok(None));
+        assert!(parse_heading_command("h").is_err());
+        assert!(parse_heading_command("h 1 2").is_err());
+        assert!(parse_heading_command("h north").is_err());
+        assert!(parse_heading_command("h NaN").is_err());
+        assert!(parse_heading_command("turn 30").is_err());
+        assert_eq!(
+            heading_cdeg(f64::INFINITY),
+            Err("the heading must be a number of degrees")
+        );
     }
 
     #[test]

@@ -5,11 +5,14 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::process::ExitCode;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI16, Ordering};
 
 use clap::{Args, Parser};
 use controller::{BIOLOID_19, Controller, Genome};
-use play::{PlayConfig, PlayError, Played, ThreadSleep, csv_row, exit_code};
+use play::{
+    PlayConfig, PlayError, Played, ThreadSleep, csv_row, exit_code, heading_cdeg,
+    parse_heading_command, sensor_summary,
+};
 use serde_json::json;
 use servo_bus::cli::{Failure, LinkArgs, bus_failure};
 use servo_bus::startup::{Profile, StartupError};
@@ -19,6 +22,8 @@ use supervisor::{Event, Sample, StopReason};
 const EXIT_GENOME: u8 = 8;
 /// Exit status: a start-up check other than a missing servo or error bits failed.
 const EXIT_STARTUP: u8 = 9;
+/// Exit status: a closed-loop genome's IMU is missing or is not an IMU.
+const EXIT_NO_IMU: u8 = 6;
 
 /// Drive the servos from a genome: check, configure, ramp, walk, safe stop.
 ///
@@ -30,9 +35,19 @@ const EXIT_STARTUP: u8 = 9;
 /// monitoring reads in the idle time. Any stop holds the pose for --hold-s, then
 /// turns torque off.
 ///
+/// A closed-loop genome (one with sensor coupling weights) also needs the IMU on
+/// the bus at ID 100 (sim-harness serve has one): its gyro bias is measured
+/// standing still after the ramp, and before every net update the IMU and both
+/// ankle-pitch servos' Present Load are read. It walks the heading --heading-deg;
+/// while it walks, type a line on stdin to turn:
+///   h 30          walk 30° to the left of the start heading (counterclockwise)
+///   heading -15   15° to the right
+/// An open-loop genome reads no sensor and ignores the heading.
+///
 /// Examples:
 ///   play --port /dev/ttyUSB0 --genome walk.json --seconds 30 --csv log.csv
 ///   play --port /tmp/ax --genome walk.json --bus-rate-hz 50 --speedup 4
+///   play --port /tmp/ax --genome closed.json --heading-deg 20
 #[derive(Parser, Debug)]
 #[command(name = "play", version, verbatim_doc_comment, after_help = PLAY_EXIT_HELP)]
 struct Cli {
@@ -52,9 +67,11 @@ Exit status:
   10   a servo reported an error bit (overload, overheating, voltage, ...)
   11   a servo stopped answering
   12   a servo's temperature or voltage left the profile's range
+  13   the sensors failed (IMU or ankle load silent twice in a row, IMU stuck)
   3    start-up: a servo does not answer
   4    start-up: a servo reports error bits
   5    the port could not be opened
+  6    start-up: a closed-loop genome's IMU (ID 100) is missing or not an IMU
   8    the genome cannot be read or was evolved for another layout or backend
   9    start-up: not an AX-12, voltage or temperature out of range, wheel mode, ...
   2    bad command line or profile
@@ -133,6 +150,15 @@ struct PlayArgs {
     /// ... if it has also not answered for this many seconds.
     #[arg(long, default_value_t = 1.0)]
     silent_after_s: f32,
+    /// Heading setpoint of a closed-loop genome at the start, degrees
+    /// counterclockwise from the heading it starts in; stdin `h D` changes it.
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "D",
+        allow_negative_numbers = true
+    )]
+    heading_deg: f64,
     /// Print the profile that would be used, as TOML, and exit.
     #[arg(long)]
     print_profile: bool,
@@ -166,6 +192,7 @@ fn run(cli: &Cli) -> Result<(), Failure> {
             ),
         )
     })?;
+    let start_heading = heading_cdeg(args.heading_deg).map_err(|e| Failure::new(2, e))?;
     let config = PlayConfig {
         bus_rate_hz: args.bus_rate_hz,
         speedup: args.speedup,
@@ -186,8 +213,31 @@ fn run(cli: &Cli) -> Result<(), Failure> {
     let flag = Arc::clone(&stop);
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
         .map_err(|e| Failure::new(1, format!("cannot catch Ctrl-C: {e}")))?;
-
+    let heading = Arc::new(AtomicI16::new(start_heading));
     let talk = !cli.json;
+    if genome.is_closed_loop() {
+        // Heading commands from stdin while it walks; the thread ends at EOF (or with
+        // the process).
+        let heading = Arc::clone(&heading);
+        std::thread::spawn(move || {
+            for line in std::io::stdin().lines() {
+                let Ok(line) = line else { break };
+                match parse_heading_command(&line) {
+                    Ok(Some(cdeg)) => {
+                        heading.store(cdeg, Ordering::Relaxed);
+                        if talk {
+                            eprintln!("heading setpoint {:.2}°", f64::from(cdeg) / 100.0);
+                        }
+                    }
+                    Ok(None) => {}
+                    Err(e) => eprintln!("{e}"),
+                }
+            }
+        });
+    } else if talk && args.heading_deg != 0.0 {
+        eprintln!("the genome is open-loop: it reads no sensor and ignores --heading-deg");
+    }
+
     let mut csv_error = None;
     let mut observe = |event: Event<'_>| match event {
         Event::Sample(s) => {
@@ -216,6 +266,9 @@ fn run(cli: &Cli) -> Result<(), Failure> {
             "running: net {net_rate_hz} Hz, goals {bus_rate_hz} Hz, speedup {}; Ctrl-C stops",
             config.speedup
         ),
+        Event::GyroBias { raw, samples } if talk => {
+            eprintln!("gyro bias {raw:?} (raw) from {samples} readings standing still")
+        }
         Event::Stopping(reason) if talk => {
             eprintln!("stopping ({reason}): holding the pose, then torque off")
         }
@@ -229,6 +282,7 @@ fn run(cli: &Cli) -> Result<(), Failure> {
         &config,
         &mut ThreadSleep::default(),
         &stop,
+        &heading,
         &mut observe,
     );
     if let Some(log) = csv {
@@ -296,6 +350,7 @@ fn play_failure(e: PlayError<std::io::Error>) -> Failure {
         PlayError::Startup(StartupError::ServoError { .. }) => 4,
         PlayError::Startup(StartupError::Bus(b)) => bus_failure(b).0,
         PlayError::Startup(_) => EXIT_STARTUP,
+        PlayError::Sensor(_) => EXIT_NO_IMU,
         PlayError::Bus { error, .. } => bus_failure(error).0,
     };
     Failure::new(code, message)
@@ -326,6 +381,16 @@ fn summary(json: bool, played: &Played<{ controller::BIOLOID_JOINTS }>, config: 
                 "overruns": t.overruns,
                 "skipped": t.skipped,
             },
+            "sensors": r.sensors.map(|s| json!({
+                "gyro_bias_raw": s.gyro_bias_raw,
+                "bias_samples": s.bias_samples,
+                "updates": s.updates,
+                "reused": s.reused,
+                "min_us": us(s.min),
+                "mean_us": us(s.mean),
+                "max_us": us(s.max),
+                "net_period_us": us(s.net_period),
+            })),
         });
         println!("{v}");
         return;
@@ -354,6 +419,10 @@ fn summary(json: bool, played: &Played<{ controller::BIOLOID_JOINTS }>, config: 
         r.missed_reads,
         r.sweeps_per_s(config.speedup)
     );
+    match &r.sensors {
+        Some(s) => eprintln!("sensors: {}", sensor_summary(s)),
+        None => eprintln!("sensors: none read (open-loop genome)"),
+    }
 }
 
 /// The CSV log, written to `FILE.part` and renamed to `FILE` when done, so a
