@@ -251,7 +251,7 @@ impl Timing {
 }
 
 /// The sensor reads' bus time in one line: `imu+loads 0.90 ms/update (min 0.90, max
-/// 0.92) = 0.9 % of the 100 ms net period, bias [..] from 64 readings, 0 reused`.
+/// 0.92) = 0.9 % of the 100 ms net period, bias [..] from 32 readings, 0 reused`.
 pub fn sensor_summary(s: &SensorStats) -> String {
     let ms = |d: Duration| d.as_secs_f64() * 1e3;
     format!(

@@ -15,6 +15,7 @@ use servo_bus::imu::{self, ImuReading};
 use servo_bus::startup::{GoalLimits, Profile};
 use servo_bus::virtual_bus::{ControlTable, DeviceKind, LinearPlant, ServoPlant, VirtualBus};
 use servo_bus::{Bus, Config, Id, Instant, PositionTicks, registers};
+use supervisor::sensing::GYRO_BIAS_SAMPLES;
 use supervisor::{Event, SensorFault, Spin, StopReason};
 
 const GOLDEN: &str = include_str!("../../controller/tests/golden/genome.json");
@@ -264,7 +265,10 @@ fn a_closed_loop_genome_reads_the_imu_and_the_loads_every_net_update() {
     assert_eq!(s.net_period, Duration::from_millis(100));
     assert!(s.max < s.net_period / 10, "{s:?}");
     let bytes = bus.transport().written.borrow();
-    assert_eq!(reads_to(&bytes, 100, imu::DATA_ADDRESS), 64 + 30);
+    assert_eq!(
+        reads_to(&bytes, 100, imu::DATA_ADDRESS),
+        usize::from(GYRO_BIAS_SAMPLES) + 30
+    );
     assert_eq!(reads_to(&bytes, 15, registers::PRESENT_LOAD.address), 30);
     assert_eq!(reads_to(&bytes, 16, registers::PRESENT_LOAD.address), 30);
     let goals = goal_packets(&bytes);
@@ -328,7 +332,7 @@ fn a_missing_imu_is_a_typed_refusal_and_a_silent_one_a_safe_stop() {
 
     let mut silent = bus(true);
     // Answers the start-up reads, the bias and 10 net updates, then nothing.
-    silent.transport_mut().imu_answers = 2 + 64 + 10;
+    silent.transport_mut().imu_answers = 2 + usize::from(GYRO_BIAS_SAMPLES) + 10;
     let (result, seen) = walk(&mut silent, &closed_loop(), 0, None);
     let r = result.unwrap().report;
     assert_eq!(r.reason, StopReason::Sensor(SensorFault::ImuSilent));

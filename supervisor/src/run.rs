@@ -105,9 +105,9 @@ where
 ///
 /// - after the servo checks, [`ImuSource::start`] must find the IMU, or
 ///   [`Error::Sensor`] with torque never on;
-/// - after the settle, standing still on step 0, [`sensing::GYRO_BIAS_SAMPLES`] IMU
-///   readings are averaged into the gyro bias ([`Controller::set_gyro_bias_raw`]); step 0
-///   waits for them if they take longer than the bus period before it;
+/// - after the settle, standing still on step 0, [`sensing::GYRO_BIAS_SAMPLES`] fresh
+///   IMU samples [`sensing::GYRO_BIAS_SPACING_S`] apart are averaged into the gyro bias
+///   ([`Controller::set_gyro_bias_raw`]); step 0 waits for them (~0.32 s);
 /// - before every net update (not step 0, which is the starting pose), shortly before its
 ///   deadline: one IMU read, one Present Load read (registers 40–41) of each ankle-pitch
 ///   servo, then [`Controller::step_with`], and the goals of that very update carry its
@@ -509,7 +509,7 @@ where
             return Ok((reason, gait));
         }
         // A closed-loop genome: the gyro bias, standing still on step 0. Step 0 waits
-        // for it if it took longer than the bus period before it.
+        // for it (it takes longer than the bus period before step 0).
         if self.sense.is_some() {
             let bias = self.calibrate().map_err(ramp)?;
             match bias {
@@ -681,32 +681,39 @@ where
         Ok(d)
     }
 
-    /// The gyro bias: the rounded mean of [`sensing::GYRO_BIAS_SAMPLES`] IMU readings in a
-    /// row, or why the IMU cannot give them (two misses in a row, a fault, a sample count
-    /// that never moved).
+    /// The gyro bias: the rounded mean of [`sensing::GYRO_BIAS_SAMPLES`] fresh IMU
+    /// samples, read [`sensing::GYRO_BIAS_SPACING_S`] apart (a reading whose sample count
+    /// did not move is not counted), or why the IMU cannot give them: two misses in a
+    /// row, a fault, or a count that did not move for 4 × that many reads.
     fn calibrate(&mut self) -> Result<Result<[i16; 3], StopReason>, servo_bus::Error<T::Error>> {
+        let spacing = self.wall(sensing::GYRO_BIAS_SPACING_S);
         let Some(sense) = self.sense.as_mut() else {
             return Ok(Ok([0; 3]));
         };
         let mut sum = [0i32; 3];
         let mut n = 0u16;
         let mut missed = 0u8;
-        let mut first_count = None;
-        let mut moved = false;
+        let mut attempts = 0u32;
+        let mut last_count = None;
         while n < sensing::GYRO_BIAS_SAMPLES {
+            if attempts >= 4 * u32::from(sensing::GYRO_BIAS_SAMPLES) {
+                return Ok(Err(StopReason::Sensor(SensorFault::ImuStale)));
+            }
+            attempts += 1;
+            let next = self.bus.clock_mut().now() + spacing;
             match sense.imu.read(self.bus) {
                 Ok(s) if s.is_stuck() => return Ok(Err(StopReason::Sensor(SensorFault::ImuStuck))),
                 Ok(s) => {
-                    for (acc, g) in sum.iter_mut().zip(s.gyro_raw) {
-                        *acc += i32::from(g);
-                    }
-                    n += 1;
                     missed = 0;
-                    match (first_count, s.sample_count) {
-                        (None, c) => first_count = Some(c),
-                        (Some(a), b) => moved |= a != b,
+                    let fresh = s.sample_count.is_none() || s.sample_count != last_count;
+                    if fresh {
+                        for (acc, g) in sum.iter_mut().zip(s.gyro_raw) {
+                            *acc += i32::from(g);
+                        }
+                        n += 1;
+                        last_count = s.sample_count;
+                        sense.imu_last = s;
                     }
-                    sense.imu_last = s;
                 }
                 Err(ImuError::Missed) => {
                     missed += 1;
@@ -717,11 +724,9 @@ where
                 Err(ImuError::Fault(f)) => return Ok(Err(StopReason::Sensor(f))),
                 Err(ImuError::Link(e)) => return Err(e),
             }
-        }
-        // A device with a sample counter whose count never moved over the whole burst is
-        // not sampling.
-        if matches!(first_count, Some(Some(_))) && !moved {
-            return Ok(Err(StopReason::Sensor(SensorFault::ImuStale)));
+            if n < sensing::GYRO_BIAS_SAMPLES {
+                self.pace.wait_until(self.bus.clock_mut(), next);
+            }
         }
         let bias = sensing::bias_from_sum(sum, n);
         sense.gyro_bias_raw = bias;

@@ -14,17 +14,24 @@ use servo_bus::imu::{self, ImuReading};
 use servo_bus::startup::Profile;
 use servo_bus::{Bus, Clock, Id, StatusError, registers};
 
-/// Readings averaged for the gyro bias, with the robot standing still on step 0 after the
-/// settle.
+/// Fresh IMU samples averaged for the gyro bias, with the robot standing still on step 0
+/// after the settle.
 ///
 /// The MPU-6050's zero-rate output is only specified to ±20 °/s, so it is measured, not
-/// assumed. Its total RMS noise is 0.05 °/s at a 100 Hz DLPF (6.6 LSB at 131 LSB/(°/s)), so
-/// the mean of 64 readings is within 0.8 LSB (0.006 °/s) of the bias, one standard error:
-/// under 0.4° of heading drift a minute, below what a rounded i16 bias resolves anyway
-/// (half an LSB). 64 reads of ~0.4 ms each (8 bytes out, 20 back and the profile's 100 µs
-/// Return Delay at 1 Mbps) take ~25 ms, a quarter of the 100 ms between the last settle
-/// write and step 0; more would delay the gait for nothing the rounding keeps.
-pub const GYRO_BIAS_SAMPLES: u16 = 64;
+/// assumed. At the simulated chip's setting (DLPF_CFG 3, 42 Hz, 100 Hz sample rate;
+/// `sim-harness`'s imu.rs, the one the genomes were evolved with, and the MPU-6050 set-up
+/// of `firmware/walker`) its noise is 0.005 °/s/√Hz × √42 Hz = 0.032 °/s RMS, 4.2 LSB at
+/// 131 LSB/(°/s); samples [`GYRO_BIAS_SPACING_S`] apart are nearly independent (the filter's
+/// time constant is 3.8 ms), so the mean of 32 is within 0.75 LSB (0.006 °/s, 0.3° of
+/// heading a minute) of the bias, one standard error: about the half LSB that rounding
+/// to an i16 costs anyway. 32 samples 10 ms apart take 0.32 s, which delays step 0 by
+/// that much; more would buy little the rounding keeps.
+pub const GYRO_BIAS_SAMPLES: u16 = 32;
+
+/// Robot seconds between the bias readings: the simulated IMU's sample period (100 Hz), so
+/// that each reading is a new sample. A reading whose sample count has not moved is not
+/// counted.
+pub const GYRO_BIAS_SPACING_S: f64 = 0.010;
 
 /// The joints whose servos' Present Load is [`Sensors::foot_load_raw`], left then right,
 /// by name (in `controller::BIOLOID_19` they are indices 15 and 14).

@@ -76,11 +76,16 @@ struct Link {
     imu_reads: usize,
     /// The IMU READs (counted from 1) that go unanswered.
     silent_reads: std::ops::Range<usize>,
+    /// What the IMU reads instead of the plant's samples, if anything.
+    imu_override: Option<ImuReading>,
 }
 
 impl Link {
     fn tick(&mut self) {
         self.vb.advance_to(Instant::from_micros(self.time.get()));
+        if let (Some(r), Some(t)) = (self.imu_override, self.vb.servo_mut(imu::DEFAULT_ID)) {
+            t.set_imu_reading(&r);
+        }
     }
 
     /// Counts a READ of the IMU (the bus writes one packet per call) and makes the IMU
@@ -157,6 +162,7 @@ fn rig(with_imu: bool, wire: bool) -> Rig {
         wire,
         imu_reads: 0,
         silent_reads: 0..0,
+        imu_override: None,
     };
     let config = Config {
         margin: Duration::from_millis(2),
@@ -290,7 +296,7 @@ fn a_closed_loop_genome_reads_the_imu_and_both_loads_before_every_net_update() {
         assert_eq!(stats.reused, 0);
         assert_eq!(seen.sensed.len(), 40);
 
-        // The bias: 64 readings standing still, the plant's bias within the wobble's mean.
+        // The bias: 32 samples standing still, the plant's bias within the wobble's mean.
         let (bias, samples) = seen.bias.unwrap();
         assert_eq!(samples, GYRO_BIAS_SAMPLES);
         assert_eq!(stats.gyro_bias_raw, bias);
@@ -529,4 +535,37 @@ fn sensor_reads_take_under_a_millisecond_of_each_100_ms_net_period_at_1_mbps() {
     assert!(s.max < Duration::from_millis(1), "{s:?}");
     // The writes stay on time: the reads are done before the deadline.
     assert!(report.max_late < Duration::from_micros(200), "{report:?}");
+}
+
+#[test]
+fn a_frozen_or_dead_imu_stops_before_the_gait() {
+    for (reading, fault) in [
+        // A level chip whose sample counter never moves.
+        (
+            ImuReading {
+                sample_count: 7,
+                gyro_raw: [3, -2, 1],
+                accel_raw: [0, 0, 16384],
+            },
+            SensorFault::ImuStale,
+        ),
+        // A dead one: every word zero.
+        (ImuReading::default(), SensorFault::ImuStuck),
+    ] {
+        let mut rig = rig(true, false);
+        rig.bus.transport_mut().imu_override = Some(reading);
+        let (result, seen) = walk(
+            &mut rig,
+            &closed_loop(),
+            &settings(20, Monitoring::AfterEachWrite),
+            None,
+        );
+        let report = result.unwrap();
+        assert_eq!(report.reason, StopReason::Sensor(fault));
+        assert_eq!(report.net_updates, 0);
+        assert!(seen.bias.is_none() && seen.sensed.is_empty());
+        for t in rig.bus.transport().vb.tables() {
+            assert!(!t.torque_enabled());
+        }
+    }
 }
