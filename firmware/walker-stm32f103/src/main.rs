@@ -1,8 +1,9 @@
 //! The walker on an STM32F103 (ROBOTIS OpenCM9.04): 8 MHz crystal, 72 MHz core,
 //! the AX-12A bus on USART1 (PA9 TX, PA10 RX) at 1 Mbps through the board's
-//! tri-state buffer, whose direction is `DIR_PIN` (high: transmit). The walk itself
-//! is [`walker::walk`] (the `supervisor` crate's sequence); this file only binds it to
-//! the chip.
+//! tri-state buffer, whose direction is `DIR_PIN` (high: transmit). A closed-loop genome
+//! reads an MPU-6050 on I2C1 (PB6 SCL, PB7 SDA, 400 kHz, AD0 low: address 0x68) and the
+//! ankle loads over the servo bus. The walk itself is [`walker::walk_with`] (the
+//! `supervisor` crate's sequence); this file only binds it to the chip.
 //!
 //! A refused genome or a failed start-up halts with nothing (or torque off) sent; the
 //! user LED stays off. After a safe stop the core sleeps.
@@ -16,13 +17,18 @@ use controller::BIOLOID_19;
 use cortex_m_rt::entry;
 use embedded_hal::digital::OutputPin;
 use servo_bus::{Bus, Config};
+use stm32f1xx_hal::i2c::{DutyCycle, Mode};
 use stm32f1xx_hal::{pac, prelude::*, rcc, serial};
+use walker::mpu6050::{ADDRESS_AD0_LOW, Mpu6050};
 use walker::systick;
 
 /// The core clock: HSE 8 MHz × PLL 9 (RM0008 §7.2: 72 MHz is the F103's maximum).
 const SYSCLK_HZ: u32 = 72_000_000;
 /// The AX-12A's factory line rate.
 const BAUD: u32 = 1_000_000;
+/// I2C timeouts: a 14-byte read at 400 kHz takes ~0.45 ms, so 1 ms per phase only ever
+/// ends a stuck bus (the supervisor then counts a missed read), never a working one.
+const I2C_TIMEOUT_US: u32 = 1_000;
 
 #[entry]
 fn main() -> ! {
@@ -53,6 +59,18 @@ fn main() -> ! {
     );
     let (tx, rx) = usart.split();
     let port = DxlPort::new(tx, rx, dir);
+    // The MPU-6050, touched only for a closed-loop genome. The blocking driver times out
+    // instead of waiting forever on a bus a dead chip holds low.
+    let i2c = dp.I2C1.blocking_i2c(
+        (gpiob.pb6, gpiob.pb7),
+        Mode::fast(400.kHz(), DutyCycle::Ratio2to1),
+        &mut rcc,
+        I2C_TIMEOUT_US,
+        3,
+        I2C_TIMEOUT_US,
+        I2C_TIMEOUT_US,
+    );
+    let mut imu = Mpu6050::new(i2c, ADDRESS_AD0_LOW);
     let config = Config {
         // The MCU has no USB latency timer: the servos' own timing is the bound.
         margin: Duration::from_millis(2),
@@ -64,10 +82,12 @@ fn main() -> ! {
     };
     let mut bus = Bus::new(port, systick::now, config);
     let mut pace = systick::SysTickPace::new();
-    let _ = walker::walk(
+    let _ = walker::walk_with(
         &mut bus,
         &BIOLOID_19,
         &walker::settings(None),
+        &mut imu,
+        None,
         &mut pace,
         &mut |_| {},
     );
