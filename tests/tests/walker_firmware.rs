@@ -5,6 +5,10 @@
 //! computes for the same genome; a corrupt genome must be refused before a byte is sent; a
 //! servo error must bring a safe stop (the last goals again, then torque off).
 //!
+//! A closed-loop genome reads the bus IMU at ID 100 and both ankle loads before every net
+//! update; the goals must be the host controller's for exactly the readings the peer
+//! served, bit for bit.
+//!
 //! The goal rule is `servo_bus::startup::GoalLimits::goal` with the servos' factory angle
 //! limits 0..=1023, restated below as an independent oracle.
 
@@ -15,7 +19,10 @@ use std::process::{Command, Output};
 use std::thread;
 use std::time::Duration;
 
-use controller::{BIOLOID_19, BIOLOID_JOINTS, BioloidController, Genome, Joint};
+use controller::{
+    BIOLOID_19, BIOLOID_JOINTS, BioloidController, Feedback, Genome, Joint, SENSOR_INPUTS, Sensors,
+};
+use servo_bus::imu::{self, ImuReading};
 use servo_bus::virtual_bus::{ControlTable, LinearPlant, VirtualBus};
 use servo_bus::{Instant, StatusError, registers};
 use test_support::wire::{BROADCAST, Sent, assert_safe_stop, gait, recorded, torque_offs_after};
@@ -48,12 +55,46 @@ impl FaultKind {
     }
 }
 
+/// What the peer served to a sensor READ, in the order it was asked.
+#[derive(Clone, Copy, Debug)]
+enum Served {
+    /// A sample of the IMU's data block.
+    Imu(ImuReading),
+    /// Present Load of a servo.
+    Load { id: u8, raw: u16 },
+    /// A goal SYNC_WRITE arrived.
+    Goals,
+}
+
+/// The `k`th IMU sample the peer serves: a fresh sample count every read, a gyro with a
+/// bias and a wobble, gravity on z plus a wobble; deterministic.
+fn imu_sample(k: u64) -> ImuReading {
+    let w = |c: u64| (((k.wrapping_mul(2_654_435_761) + c * 40_503) >> 8) % 601) as i16 - 300;
+    ImuReading {
+        sample_count: k as u16,
+        gyro_raw: [41 + w(0) / 10, -17 + w(1) / 10, 9 + w(2) / 10],
+        accel_raw: [w(3), w(4), 16384 + w(5)],
+    }
+}
+
 /// The servos' side of the bus: `servo_bus`'s virtual AX-12As answer each instruction
 /// packet from `link`, in time with the wall clock, and every packet is recorded, until
-/// the firmware hangs up, with the `fault` if any.
-fn serve(mut link: impl Read + Write, ids: &[u8], fault: Option<Fault>) -> Vec<Sent> {
-    let mut vb: VirtualBus<LinearPlant<BIOLOID_JOINTS>, BIOLOID_JOINTS> =
+/// the firmware hangs up, with the `fault` if any. With `with_imu`, the bus IMU at ID 100
+/// too: every READ of its data block gets a new [`imu_sample`], every READ of an ankle's
+/// Present Load a new load, and each is logged with the goal packets in order.
+fn serve_sensed(
+    mut link: impl Read + Write,
+    ids: &[u8],
+    fault: Option<Fault>,
+    with_imu: bool,
+) -> (Vec<Sent>, Vec<Served>) {
+    let mut vb: VirtualBus<LinearPlant<20>, 20> =
         VirtualBus::new(ids, LinearPlant::default()).expect("19 servo IDs");
+    if with_imu {
+        vb.add_imu(imu::DEFAULT_ID).expect("room for the IMU");
+    }
+    let mut served = Vec::new();
+    let mut imu_reads = 0u64;
     let start = std::time::Instant::now();
     let mut sent = Vec::new();
     let mut goal_packets = 0usize;
@@ -63,7 +104,7 @@ fn serve(mut link: impl Read + Write, ids: &[u8], fault: Option<Fault>) -> Vec<S
     let mut out = [0u8; 512];
     loop {
         let n = match link.read(&mut buf) {
-            Ok(0) | Err(_) => return sent,
+            Ok(0) | Err(_) => return (sent, served),
             Ok(n) => n,
         };
         rx.extend_from_slice(&buf[..n]);
@@ -86,8 +127,27 @@ fn serve(mut link: impl Read + Write, ids: &[u8], fault: Option<Fault>) -> Vec<S
             let record = recorded(&packet, ids);
             if matches!(record, Some(Sent::Goals(_))) {
                 goal_packets += 1;
+                served.push(Served::Goals);
             }
             sent.extend(record);
+            // READ (0x02): FF FF ID LEN 02 ADDRESS COUNT CHK.
+            if with_imu && packet.len() == 8 && packet[4] == 0x02 {
+                let (id, address) = (packet[2], packet[5]);
+                if id == imu::DEFAULT_ID && address == imu::DATA_ADDRESS {
+                    let r = imu_sample(imu_reads);
+                    imu_reads += 1;
+                    if let Some(t) = vb.servo_mut(id) {
+                        t.set_imu_reading(&r);
+                    }
+                    served.push(Served::Imu(r));
+                } else if address == registers::PRESENT_LOAD.address {
+                    let raw = ((imu_reads * 37 + u64::from(id) * 500) % 2048) as u16;
+                    if let Some(t) = vb.servo_mut(id) {
+                        t.set(&registers::PRESENT_LOAD, raw);
+                    }
+                    served.push(Served::Load { id, raw });
+                }
+            }
             vb.receive(&packet);
             loop {
                 let m = vb.transmit(&mut out);
@@ -95,7 +155,7 @@ fn serve(mut link: impl Read + Write, ids: &[u8], fault: Option<Fault>) -> Vec<S
                     break;
                 }
                 if link.write_all(&out[..m]).is_err() {
-                    return sent;
+                    return (sent, served);
                 }
             }
         }
@@ -141,15 +201,24 @@ fn host_goals(targets: &[f32; BIOLOID_JOINTS]) -> Vec<u16> {
 }
 
 fn build_firmware(features: &[&str]) -> PathBuf {
+    build_firmware_with(features, None)
+}
+
+/// [`build_firmware`] with `genome` (a JSON file) embedded instead of the golden one, in
+/// its own target directory `target/<name>`.
+fn build_firmware_with(features: &[&str], genome: Option<(&Path, &str)>) -> PathBuf {
     let fw = workspace_root().join("firmware/walker");
     // Each feature set in its own target dir, so the two builds do not evict each other.
-    let target = if features.is_empty() {
-        fw.join("target")
-    } else {
-        fw.join("target/corrupt")
+    let target = match (genome, features.is_empty()) {
+        (Some((_, name)), _) => fw.join("target").join(name),
+        (None, true) => fw.join("target"),
+        (None, false) => fw.join("target/corrupt"),
     };
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let mut cmd = Command::new(&cargo);
+    if let Some((path, _)) = genome {
+        cmd.env("WALKER_GENOME", path);
+    }
     cmd.args(["build", "--release", "--quiet", "--bin", "walker-lm3s6965"]);
     if !features.is_empty() {
         cmd.args(["--features", &features.join(",")]);
@@ -169,8 +238,19 @@ fn build_firmware(features: &[&str]) -> PathBuf {
     target.join("thumbv7m-none-eabi/release/walker-lm3s6965")
 }
 
-/// Runs `elf` in QEMU with UART0 on a Unix socket served by [`serve`].
+/// Runs `elf` in QEMU with UART0 on a Unix socket served by [`serve_sensed`], no IMU.
 fn run_in_qemu(elf: &Path, fault: Option<Fault>, name: &str) -> (Output, Vec<Sent>) {
+    let (out, sent, _) = run_in_qemu_sensed(elf, fault, name, false);
+    (out, sent)
+}
+
+/// [`run_in_qemu`] with the peer [`serve_sensed`].
+fn run_in_qemu_sensed(
+    elf: &Path,
+    fault: Option<Fault>,
+    name: &str,
+    with_imu: bool,
+) -> (Output, Vec<Sent>, Vec<Served>) {
     let dir = std::env::temp_dir().join(format!("walker-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let sock = dir.join("uart0.sock");
@@ -179,7 +259,7 @@ fn run_in_qemu(elf: &Path, fault: Option<Fault>, name: &str) -> (Output, Vec<Sen
     let ids: Vec<u8> = BIOLOID_19.joints.iter().map(|j| j.servo_id).collect();
     let peer = thread::spawn(move || {
         let (link, _) = listener.accept().expect("QEMU connects to the UART socket");
-        serve(link, &ids, fault)
+        serve_sensed(link, &ids, fault, with_imu)
     });
     let out = run_with_timeout(
         Command::new("qemu-system-arm")
@@ -193,9 +273,9 @@ fn run_in_qemu(elf: &Path, fault: Option<Fault>, name: &str) -> (Output, Vec<Sen
         Duration::from_secs(120),
     )
     .unwrap_or_else(|e| panic!("{e}"));
-    let sent = peer.join().expect("bus peer thread");
+    let (sent, served) = peer.join().expect("bus peer thread");
     let _ = std::fs::remove_dir_all(&dir);
-    (out, sent)
+    (out, sent, served)
 }
 
 fn golden_genome() -> Genome {
@@ -240,6 +320,118 @@ fn goals_on_the_wire_from_qemu_are_the_hosts_bit_for_bit() {
         "torque off per servo missing"
     );
     println!("121 goal packets x 19 servos: Cortex-M3 (QEMU lm3s6965evb) == host, bit for bit");
+}
+
+/// The golden gait with every coupling weight set (as controller/tests/feedback.rs builds
+/// one): a genome that feels every input.
+fn closed_loop_genome() -> Genome {
+    let mut f = Feedback::NONE;
+    for (j, row) in f.weights.iter_mut().enumerate() {
+        for (k, w) in row.iter_mut().enumerate() {
+            *w = ((j * SENSOR_INPUTS + k) as f32 * 0.37).sin() * 0.8;
+        }
+    }
+    golden_genome()
+        .with_feedback(f)
+        .expect("a closed-loop genome")
+}
+
+/// Readings the supervisor averages for the gyro bias (`supervisor::sensing`).
+const GYRO_BIAS_SAMPLES: usize = 32;
+
+#[test]
+fn a_closed_loop_genome_on_qemu_steps_with_the_served_readings_bit_for_bit() {
+    let g = closed_loop_genome();
+    let dir = std::env::temp_dir().join(format!("walker-closed-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let json = dir.join("closed-loop.json");
+    std::fs::write(&json, g.to_json()).expect("write the genome");
+    let elf = build_firmware_with(&[], Some((&json, "closed-loop")));
+    let (out, sent, served) = run_in_qemu_sensed(&elf, None, "closed", true);
+    let _ = std::fs::remove_dir_all(&dir);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    print!("{stdout}");
+    assert!(out.status.success(), "firmware failed:\n{stdout}");
+    assert!(
+        stdout.contains("Finished after 120 net updates"),
+        "{stdout}"
+    );
+
+    // The bias: the rounded mean (half away from zero, as sim-harness rounds its own) of
+    // the samples served before any load was read, but the last, which is the first net
+    // update's.
+    let first_load = served
+        .iter()
+        .position(|s| matches!(s, Served::Load { .. }))
+        .expect("loads were read");
+    let mut calibration: Vec<ImuReading> = served[..first_load]
+        .iter()
+        .filter_map(|s| match s {
+            Served::Imu(r) => Some(*r),
+            _ => None,
+        })
+        .collect();
+    assert!(
+        matches!(served[first_load - 1], Served::Imu(_)),
+        "{served:?}"
+    );
+    calibration.pop();
+    assert_eq!(calibration.len(), GYRO_BIAS_SAMPLES, "{served:?}");
+    let bias: [i16; 3] = core::array::from_fn(|k| {
+        let sum: i64 = calibration.iter().map(|r| i64::from(r.gyro_raw[k])).sum();
+        (sum as f64 / GYRO_BIAS_SAMPLES as f64).round() as i16
+    });
+    assert!(
+        stdout.contains(&format!(
+            "gyro bias {bias:?} from {GYRO_BIAS_SAMPLES} readings"
+        )),
+        "{stdout}"
+    );
+
+    // Each net update's readings: the last IMU sample and the last load of each ankle
+    // (16 left, 15 right) served since the previous goal packet.
+    let mut readings = Vec::new();
+    let (mut imu_now, mut left, mut right) = (None, None, None);
+    for s in &served[first_load - 1..] {
+        match *s {
+            Served::Imu(r) => imu_now = Some(r),
+            Served::Load { id: 16, raw } => left = Some(raw),
+            Served::Load { id: 15, raw } => right = Some(raw),
+            Served::Load { .. } => panic!("a load read of another servo: {s:?}"),
+            Served::Goals => {
+                if let (Some(r), Some(l), Some(rr)) = (imu_now.take(), left.take(), right.take()) {
+                    readings.push(Sensors {
+                        gyro_raw: r.gyro_raw,
+                        accel_raw: r.accel_raw,
+                        foot_load_raw: [l, rr],
+                        heading_setpoint_cdeg: 0,
+                    });
+                }
+            }
+        }
+    }
+    assert_eq!(readings.len(), 120, "one set of readings per net update");
+
+    let mut c = BioloidController::new(&g, &BIOLOID_19).expect("the genome fits");
+    c.set_gyro_bias_raw(bias);
+    let wire = gait(&sent);
+    assert_eq!(wire.len(), 122, "{stdout}");
+    assert_eq!(wire[0], host_goals(c.targets()), "step 0 differs");
+    let mut open = BioloidController::new(&golden_genome(), &BIOLOID_19).expect("fits");
+    let mut differs = 0;
+    for (n, (goals, s)) in wire[1..121].iter().zip(&readings).enumerate() {
+        let host = host_goals(c.step_with(s));
+        assert_eq!(*goals, host, "net update {} differs", n + 1);
+        differs += usize::from(host != host_goals(open.step()));
+    }
+    assert!(differs > 100, "the readings changed only {differs} updates");
+    assert_eq!(
+        wire[121], wire[120],
+        "safe stop does not hold the last goals"
+    );
+    println!(
+        "closed loop: 121 goal packets x 19 servos from 120 served readings: Cortex-M3 == host"
+    );
 }
 
 #[test]
