@@ -154,12 +154,13 @@ where
     for (id, joint) in ids.iter_mut().zip(&layout.joints) {
         *id = Id::servo(joint.servo_id).map_err(|_| Error::ServoId(joint.servo_id))?;
     }
-    let ankles = match controller.is_closed_loop() {
-        true => Some(sensing::ankle_pitch_indices(layout).ok_or(Error::Settings(
+    let ankles = if controller.is_closed_loop() {
+        Some(sensing::ankle_pitch_indices(layout).ok_or(Error::Settings(
             "a closed-loop genome reads the loads of the layout's l_ankle_pitch and \
              r_ankle_pitch joints, and this layout has not both",
-        ))?),
-        false => None,
+        ))?)
+    } else {
+        None
     };
 
     // 1. Check every servo before anything is written.
