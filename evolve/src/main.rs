@@ -62,7 +62,9 @@ struct Args {
     population: Option<usize>,
     /// Start the search from this genome file (JSON or binary; its 34 genes become
     /// search.start: CMA-ES's initial mean), e.g. to breed a known gait on for other
-    /// robots with [randomize]. Use a smaller cmaes.sigma0 to stay near it.
+    /// robots with [randomize]. Give it a small cmaes.sigma0 (0.005 for the committed
+    /// walkers): at the default 0.1, or even 0.03, the first generation's samples are
+    /// no longer the gait.
     #[arg(long, value_name = "GENOME", conflicts_with = "resume")]
     from: Option<PathBuf>,
     /// Override run.threads (0 = one per core). Results do not depend on it.
