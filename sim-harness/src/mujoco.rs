@@ -25,7 +25,6 @@
 //! `mjModel`; when a gear changes state the world writes them into a second copy of the
 //! model and swaps it in (`MjData::swap_model`, safe and O(1)).
 
-use std::collections::VecDeque;
 use std::fmt::Write as _;
 use std::sync::Mutex;
 
@@ -318,7 +317,7 @@ pub struct MujocoWorld {
     link_bodies: Vec<usize>,
     joints: Vec<JointRt>,
     servos: Vec<Ax12>,
-    bus: VecDeque<(u64, Vec<(usize, f32)>)>,
+    bus: crate::servo::GoalQueue,
     step_count: u64,
     servo_dt: f32,
     cfg: SimConfig,
@@ -409,7 +408,7 @@ impl MujocoWorld {
             link_bodies,
             joints,
             servos,
-            bus: VecDeque::new(),
+            bus: crate::servo::GoalQueue::default(),
             step_count: 0,
             servo_dt: cfg.dt_s * cfg.servo_period_steps as f32,
             cfg: cfg.clone(),
@@ -502,25 +501,15 @@ impl MujocoWorld {
     /// One physics step: bus delivery, servo firmware, motor and gear model, MuJoCo.
     pub fn step(&mut self) {
         let dt = self.cfg.dt_s;
-        while let Some((due, _)) = self.bus.front() {
-            if *due > self.step_count {
-                break;
-            }
-            if let Some((_, goals)) = self.bus.pop_front() {
-                for (k, g) in goals {
-                    if let Some(s) = self.servos.get_mut(k) {
-                        s.registers.set_goal_rad(g);
-                    }
-                }
-            }
-        }
+        self.bus.deliver(self.step_count, &mut self.servos);
         let states: Vec<(f32, f32)> = self.joints.iter().map(|j| self.joint_state_of(j)).collect();
-        if self.step_count % u64::from(self.cfg.servo_period_steps) == 0 {
-            for (k, s) in self.servos.iter_mut().enumerate() {
-                let (q, v) = states[k];
-                s.update(q, v, self.servo_dt);
-            }
-        }
+        crate::servo::firmware_tick(
+            &mut self.servos,
+            &states,
+            self.step_count,
+            self.cfg.servo_period_steps,
+            self.servo_dt,
+        );
         self.apply_implicit_terms();
         let axes: Vec<[f64; 3]> = self.joints.iter().map(|j| self.axis_world(j)).collect();
         let mut qfrc = vec![0.0f64; self.data.qfrc_applied().len()];
@@ -604,9 +593,12 @@ impl Engine for MujocoWorld {
         MujocoWorld::step(self)
     }
     fn send_goals(&mut self, goals: &[(usize, f32)]) {
-        let latency_steps = (self.cfg.bus_latency_s / self.cfg.dt_s).ceil() as u64;
-        self.bus
-            .push_back((self.step_count + latency_steps, goals.to_vec()));
+        self.bus.send(
+            self.step_count,
+            self.cfg.bus_latency_s,
+            self.cfg.dt_s,
+            goals,
+        );
     }
     fn servo(&self, k: usize) -> Option<&Ax12> {
         self.servos.get(k)

@@ -81,6 +81,24 @@ fn draw(rng: &mut impl Rng, [lo, hi]: [f32; 2]) -> f32 {
 }
 
 impl Randomization {
+    /// Every key drawn, over ranges that span the default transfer matrix's rows
+    /// (backlash 0.5–3°, 10.5–12.6 V, friction 0.5–1.0, spread ±5–20 %, up to 10 ms more
+    /// latency, torso +0–15 % and 10 mm, pushes ×1–2, slopes 16–64): the widest robot
+    /// family the matrix judges, for tests and as a start for a `[randomize]` table.
+    pub fn wide() -> Randomization {
+        Randomization {
+            backlash_deg: Some([0.5, 3.0]),
+            supply_v: Some([10.5, 12.6]),
+            friction: Some([0.5, 1.0]),
+            servo_spread: Some([0.05, 0.2]),
+            extra_latency_ms: Some([0.0, 10.0]),
+            torso_mass_scale: Some([1.0, 1.15]),
+            torso_com_offset_mm: Some(10.0),
+            push_scale: Some([1.0, 2.0]),
+            compliance_slope: Some([16, 64]),
+        }
+    }
+
     /// True when nothing is randomised.
     pub fn is_empty(&self) -> bool {
         *self == Randomization::default()
@@ -179,23 +197,9 @@ impl Randomization {
 mod tests {
     use super::*;
 
-    fn wide() -> Randomization {
-        Randomization {
-            backlash_deg: Some([0.5, 3.0]),
-            supply_v: Some([10.5, 12.6]),
-            friction: Some([0.5, 1.0]),
-            servo_spread: Some([0.05, 0.2]),
-            extra_latency_ms: Some([0.0, 10.0]),
-            torso_mass_scale: Some([1.0, 1.15]),
-            torso_com_offset_mm: Some(10.0),
-            push_scale: Some([1.0, 2.0]),
-            compliance_slope: Some([16, 64]),
-        }
-    }
-
     #[test]
     fn a_draw_is_a_function_of_the_seed_within_the_ranges() {
-        let r = wide();
+        let r = Randomization::wide();
         r.validate().unwrap();
         let nominal = EpisodeConfig::default();
         let a = r.apply(&nominal, 7);

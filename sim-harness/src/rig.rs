@@ -59,3 +59,18 @@ pub fn rig_engine(
         .map_err(|_| WorldError::BadConfig("rig URDF"))?;
     build_engine(&model, cfg, &[params], 0.5, true)
 }
+
+/// The dynamometer's stall torque: the load at which the least-squares line through the
+/// measured `(load, speed)` points reaches zero speed, N·m.
+pub fn stall_torque_from(loads: &[f32], speeds: &[f32]) -> f32 {
+    let n = loads.len() as f32;
+    let mx = loads.iter().sum::<f32>() / n;
+    let my = speeds.iter().sum::<f32>() / n;
+    let sxy: f32 = loads
+        .iter()
+        .zip(speeds)
+        .map(|(x, y)| (x - mx) * (y - my))
+        .sum();
+    let sxx: f32 = loads.iter().map(|x| (x - mx) * (x - mx)).sum();
+    mx - my / (sxy / sxx)
+}

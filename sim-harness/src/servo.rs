@@ -545,3 +545,50 @@ mod props {
         }
     }
 }
+
+/// The goal packets on their way to the servos, shared by both engines: a packet sent at
+/// physics step `n` arrives at step `n + ⌈latency / dt⌉` (`SimConfig::bus_latency_s`).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct GoalQueue(std::collections::VecDeque<(u64, Vec<(usize, f32)>)>);
+
+impl GoalQueue {
+    /// Queues `goals` (servo index, radians) sent at step `now`.
+    pub(crate) fn send(&mut self, now: u64, latency_s: f32, dt_s: f32, goals: &[(usize, f32)]) {
+        let latency_steps = (latency_s / dt_s).ceil() as u64;
+        self.0.push_back((now + latency_steps, goals.to_vec()));
+    }
+
+    /// Writes every packet due by step `now` into the servos' goal registers, in order.
+    pub(crate) fn deliver(&mut self, now: u64, servos: &mut [Ax12]) {
+        while self.0.front().is_some_and(|(due, _)| *due <= now) {
+            if let Some((_, goals)) = self.0.pop_front() {
+                for (k, g) in goals {
+                    if let Some(s) = servos.get_mut(k) {
+                        s.registers.set_goal_rad(g);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Drops every packet in flight (a new pose).
+    pub(crate) fn clear(&mut self) {
+        self.0.clear();
+    }
+}
+
+/// The servos' firmware on its own clock: on every `period_steps`-th physics step each
+/// servo reads its joint's `(angle, velocity)` and updates its control loop over `dt_s`.
+pub(crate) fn firmware_tick(
+    servos: &mut [Ax12],
+    states: &[(f32, f32)],
+    step: u64,
+    period_steps: u32,
+    dt_s: f32,
+) {
+    if step % u64::from(period_steps) == 0 {
+        for (s, &(q, v)) in servos.iter_mut().zip(states) {
+            s.update(q, v, dt_s);
+        }
+    }
+}

@@ -22,8 +22,6 @@
 //! The position sensor is on the output side, as on the AX-12: the firmware reads the link
 //! angle, so gear play is inside its loop.
 
-use std::collections::VecDeque;
-
 use rapier3d::prelude::*;
 
 use crate::model::{LinkGroup, RobotModel};
@@ -305,7 +303,7 @@ pub struct World {
     root: RigidBodyHandle,
     joints: Vec<JointRt>,
     servos: Vec<Ax12>,
-    bus: VecDeque<(u64, Vec<(usize, f32)>)>,
+    bus: crate::servo::GoalQueue,
     step_count: u64,
     servo_dt: f32,
     cfg: SimConfig,
@@ -476,7 +474,7 @@ impl World {
             root,
             joints,
             servos,
-            bus: VecDeque::new(),
+            bus: crate::servo::GoalQueue::default(),
             step_count: 0,
             servo_dt: cfg.dt_s * cfg.servo_period_steps as f32,
             cfg: cfg.clone(),
@@ -638,9 +636,12 @@ impl World {
     /// Queues goal angles (rad) for servos by index; they reach the servos after the bus
     /// latency (at the first servo update at or after it).
     pub fn send_goals(&mut self, goals: &[(usize, f32)]) {
-        let latency_steps = (self.cfg.bus_latency_s / self.cfg.dt_s).ceil() as u64;
-        self.bus
-            .push_back((self.step_count + latency_steps, goals.to_vec()));
+        self.bus.send(
+            self.step_count,
+            self.cfg.bus_latency_s,
+            self.cfg.dt_s,
+            goals,
+        );
     }
 
     /// The servo `k` (servo ID k + 1): registers, constants, present values.
@@ -816,29 +817,19 @@ impl World {
     pub fn step(&mut self) {
         let dt = self.cfg.dt_s;
         // Bus: deliver due goals.
-        while let Some((due, _)) = self.bus.front() {
-            if *due > self.step_count {
-                break;
-            }
-            if let Some((_, goals)) = self.bus.pop_front() {
-                for (k, g) in goals {
-                    if let Some(s) = self.servos.get_mut(k) {
-                        s.registers.set_goal_rad(g);
-                    }
-                }
-            }
-        }
+        self.bus.deliver(self.step_count, &mut self.servos);
         // Read joint states.
         let states: Vec<(f32, f32)> = (0..self.joints.len())
             .map(|k| self.joint_state(k))
             .collect();
         // Firmware.
-        if self.step_count % u64::from(self.cfg.servo_period_steps) == 0 {
-            for (k, s) in self.servos.iter_mut().enumerate() {
-                let (q, v) = states[k];
-                s.update(q, v, self.servo_dt);
-            }
-        }
+        crate::servo::firmware_tick(
+            &mut self.servos,
+            &states,
+            self.step_count,
+            self.cfg.servo_period_steps,
+            self.servo_dt,
+        );
         // Implicit terms follow the gear state decided after the last step.
         self.apply_implicit_terms();
         // Explicit drive torque, or the free motor.

@@ -49,16 +49,7 @@ fn speed_under_load(engine: EngineKind, load: f32) -> f32 {
 fn stall_torque(engine: EngineKind) -> f32 {
     let loads = [0.3f32, 0.6, 0.9, 1.2];
     let speeds: Vec<f32> = loads.iter().map(|&l| speed_under_load(engine, l)).collect();
-    let n = loads.len() as f32;
-    let mx = loads.iter().sum::<f32>() / n;
-    let my = speeds.iter().sum::<f32>() / n;
-    let sxy: f32 = loads
-        .iter()
-        .zip(&speeds)
-        .map(|(x, y)| (x - mx) * (y - my))
-        .sum();
-    let sxx: f32 = loads.iter().map(|x| (x - mx) * (x - mx)).sum();
-    mx - my / (sxy / sxx)
+    sim_harness::rig::stall_torque_from(&loads, &speeds)
 }
 
 /// The motor–output band under a ±0.1 N·m load reversal at 1 Hz, degrees.

@@ -55,17 +55,7 @@ fn no_load_speed_is_59_rpm_within_5_percent() {
 fn stall_torque_is_1_5_nm_within_5_percent() {
     let loads = [0.3f32, 0.6, 0.9, 1.2];
     let speeds: Vec<f32> = loads.iter().map(|&l| speed_under_load(l)).collect();
-    let n = loads.len() as f32;
-    let mx = loads.iter().sum::<f32>() / n;
-    let my = speeds.iter().sum::<f32>() / n;
-    let sxy: f32 = loads
-        .iter()
-        .zip(&speeds)
-        .map(|(x, y)| (x - mx) * (y - my))
-        .sum();
-    let sxx: f32 = loads.iter().map(|x| (x - mx) * (x - mx)).sum();
-    let slope = sxy / sxx;
-    let stall = mx - my / slope;
+    let stall = sim_harness::rig::stall_torque_from(&loads, &speeds);
     let rel = (stall - DATASHEET_STALL_TORQUE_NM) / DATASHEET_STALL_TORQUE_NM;
     eprintln!(
         "speeds {speeds:?} at loads {loads:?}: stall torque {stall:.3} N·m ({:+.1} %)",

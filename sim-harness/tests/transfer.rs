@@ -72,17 +72,7 @@ fn the_matrix_is_deterministic_and_independent_of_the_thread_count() {
 
 #[test]
 fn a_randomised_episode_is_reproduced_from_its_seed() {
-    let r = Randomization {
-        backlash_deg: Some([0.5, 3.0]),
-        supply_v: Some([10.5, 12.6]),
-        friction: Some([0.5, 1.0]),
-        servo_spread: Some([0.05, 0.2]),
-        extra_latency_ms: Some([0.0, 10.0]),
-        torso_mass_scale: Some([1.0, 1.15]),
-        torso_com_offset_mm: Some(10.0),
-        push_scale: Some([1.0, 2.0]),
-        compliance_slope: Some([16, 64]),
-    };
+    let r = Randomization::wide();
     let g = gaits::marching();
     let nominal = nominal_config(2.0);
     let run = |seed| {
