@@ -75,6 +75,8 @@ done
 
 step "cargo test --workspace (includes the QEMU firmware test)"
 cargo test --workspace --locked
+# The firmware library's host tests (the MPU-6050 driver against a fake I2C bus).
+(cd firmware/walker && cargo test --lib --no-default-features --target x86_64-unknown-linux-gnu --locked)
 cargo test -p controller --features micromath --locked
 
 step "evolve over MPI: 1, 3 and 4 ranks against the local backend, worker faults"
