@@ -52,10 +52,17 @@ fn temporary_beside(path: &Path) -> io::Result<NamedTempFile> {
         suffix.push(".");
         suffix.push(ext);
     }
-    tempfile::Builder::new()
-        .prefix(&prefix)
-        .suffix(&suffix)
-        .tempfile_in(directory_of(path))
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(&prefix).suffix(&suffix);
+    // tempfile creates 0600 files; a replaced file keeps its mode, a new one gets what
+    // `File::create` would give it (0666 less the umask), not a private file.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(path).map_or(0o666, |m| m.permissions().mode() & 0o7777);
+        builder.permissions(std::fs::Permissions::from_mode(mode));
+    }
+    builder.tempfile_in(directory_of(path))
 }
 
 /// Renames the synced temporary file over `path`, then syncs the directory so that the
@@ -80,6 +87,25 @@ fn sync_directory(_: &Path) -> io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[cfg(unix)]
+    #[test]
+    fn files_get_the_mode_file_create_gives_and_keep_their_own() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o7777;
+        let plain = dir.path().join("plain");
+        File::create(&plain).unwrap();
+        let new = dir.path().join("new.json");
+        write(&new, b"1").unwrap();
+        assert_eq!(mode(&new), mode(&plain), "a new file is not private");
+        let png = dir.path().join("new.png");
+        write_via_path(&png, |p| std::fs::write(p, b"png")).unwrap();
+        assert_eq!(mode(&png), mode(&plain));
+        std::fs::set_permissions(&new, std::fs::Permissions::from_mode(0o640)).unwrap();
+        write(&new, b"2").unwrap();
+        assert_eq!(mode(&new), 0o640, "a replaced file keeps its mode");
+    }
 
     fn names(dir: &Path) -> Vec<String> {
         let mut v: Vec<String> = std::fs::read_dir(dir)
