@@ -3,145 +3,27 @@
 //! heading change reaches the controller, a missing or silent IMU stops with its typed
 //! reason, and an open-loop genome's traffic is the same with or without an IMU.
 
-use std::cell::{Cell, RefCell};
 use std::convert::Infallible;
-use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, AtomicI16, Ordering};
 use std::time::Duration;
 
-use controller::{BIOLOID_19, Controller, Feedback, Genome, SENSOR_INPUTS, Sensors};
+use controller::{BIOLOID_19, Genome, Sensors};
 use play::{PlayConfig, PlayError, Played, exit_code};
-use servo_bus::imu::{self, ImuReading};
+use servo_bus::imu;
 use servo_bus::startup::{GoalLimits, Profile};
-use servo_bus::virtual_bus::{ControlTable, DeviceKind, LinearPlant, ServoPlant, VirtualBus};
-use servo_bus::{Bus, Config, Id, Instant, PositionTicks, registers};
+use servo_bus::{Bus, Id, PositionTicks, registers};
 use supervisor::sensing::GYRO_BIAS_SAMPLES;
 use supervisor::{Event, SensorFault, Spin, StopReason};
+use test_support::virtual_link::{
+    FakeClock, SensorLink, SensorPlant, closed_loop, golden, reads_of, replay_targets, sensor_bus,
+};
+use test_support::wire::{Sent, record_all};
 
-const GOLDEN: &str = include_str!("../../controller/tests/golden/genome.json");
-
-type Time = Rc<Cell<u64>>;
-
-/// Moves 20 µs every time it is read.
-struct FakeClock(Time);
-
-impl servo_bus::Clock for FakeClock {
-    fn now(&mut self) -> Instant {
-        let t = self.0.get();
-        self.0.set(t + 20);
-        Instant::from_micros(t)
-    }
-}
-
-/// The servos as [`LinearPlant`] moves them; an IMU sampling at 1 kHz that sways, and
-/// ankle loads that change.
-struct Plant {
-    inner: LinearPlant<20>,
-    elapsed: Duration,
-}
-
-impl ServoPlant for Plant {
-    fn advance(&mut self, tables: &mut [ControlTable], dt: Duration) {
-        self.inner.advance(tables, dt);
-        self.elapsed += dt;
-        let ms = self.elapsed.as_millis() as u64;
-        let w = |k: u64| ((ms.wrapping_mul(2_654_435_761) + k * 40_503) >> 8) as i16 % 300;
-        for t in tables.iter_mut() {
-            match (t.kind(), t.id()) {
-                (DeviceKind::Imu, _) => t.set_imu_reading(&ImuReading {
-                    sample_count: ms as u16,
-                    gyro_raw: [20 + w(0) / 10, -8 + w(1) / 10, 5 + w(2) / 10],
-                    accel_raw: [w(3), w(4), 16384 + w(5)],
-                }),
-                (DeviceKind::Ax12, 15 | 16) => t.set(&registers::PRESENT_LOAD, (ms % 2048) as u16),
-                _ => {}
-            }
-        }
-    }
-}
-
-/// The virtual bus following the fake clock, every byte written recorded.
-struct Link {
-    vb: VirtualBus<Plant, 20>,
-    time: Time,
-    written: Rc<RefCell<Vec<u8>>>,
-    /// After this many IMU READs the IMU stops answering.
-    imu_answers: usize,
-    imu_reads: usize,
-}
-
-impl embedded_io::ErrorType for Link {
-    type Error = Infallible;
-}
-
-impl embedded_io::Write for Link {
-    fn write(&mut self, buf: &[u8]) -> Result<usize, Infallible> {
-        self.vb.advance_to(Instant::from_micros(self.time.get()));
-        // One packet per write: a READ (0x02) of the IMU.
-        if buf.len() > 4 && buf[2] == imu::DEFAULT_ID && buf[4] == 0x02 {
-            self.imu_reads += 1;
-            let silent = self.imu_reads > self.imu_answers;
-            self.vb.set_silent(imu::DEFAULT_ID, silent);
-        }
-        self.written.borrow_mut().extend_from_slice(buf);
-        self.vb.write(buf)
-    }
-    fn flush(&mut self) -> Result<(), Infallible> {
-        Ok(())
-    }
-}
-
-impl embedded_io::Read for Link {
-    fn read(&mut self, buf: &mut [u8]) -> Result<usize, Infallible> {
-        self.vb.advance_to(Instant::from_micros(self.time.get()));
-        self.vb.read(buf)
-    }
-}
-
-impl embedded_io::ReadReady for Link {
-    fn read_ready(&mut self) -> Result<bool, Infallible> {
-        self.vb.advance_to(Instant::from_micros(self.time.get()));
-        self.vb.read_ready()
-    }
-}
-
-fn bus(with_imu: bool) -> Bus<Link, FakeClock> {
-    let ids: Vec<u8> = (1..=19).collect();
-    let plant = Plant {
-        inner: LinearPlant::default(),
-        elapsed: Duration::ZERO,
-    };
-    let mut vb = VirtualBus::new(&ids, plant).unwrap();
-    if with_imu {
-        vb.add_imu(imu::DEFAULT_ID).unwrap();
-    }
-    let time: Time = Rc::new(Cell::new(0));
-    let link = Link {
-        vb,
-        time: Rc::clone(&time),
-        written: Rc::default(),
-        imu_answers: usize::MAX,
-        imu_reads: 0,
-    };
-    let config = Config {
-        margin: Duration::from_millis(2),
-        ..Config::default()
-    };
-    Bus::new(link, FakeClock(time), config)
-}
-
-fn golden() -> Genome {
-    Genome::from_json(GOLDEN).unwrap()
-}
-
-fn closed_loop() -> Genome {
-    let mut f = Feedback::NONE;
-    for (j, row) in f.weights.iter_mut().enumerate() {
-        for (k, w) in row.iter_mut().enumerate() {
-            *w = ((j * SENSOR_INPUTS + k) as f32 * 0.37).sin() * 0.8;
-        }
-    }
-    golden().with_feedback(f).unwrap()
+/// The virtual bus of 19 servos, the IMU at 100 if `with_imu`: a gyro bias of
+/// (20, -8, 5) raw and both ankles' loads running through 0..2048.
+fn bus(with_imu: bool) -> Bus<SensorLink, FakeClock> {
+    let plant = SensorPlant::new([20, -8, 5], |ms| [(ms % 2048) as u16; 2]);
+    sensor_bus(plant, with_imu, false)
 }
 
 /// What a run saw.
@@ -154,7 +36,7 @@ struct Seen {
 
 /// 3 s of gait; at the `at`th gait write the heading becomes `to` (centidegrees).
 fn walk(
-    bus: &mut Bus<Link, FakeClock>,
+    bus: &mut Bus<SensorLink, FakeClock>,
     genome: &Genome,
     start_cdeg: i16,
     change: Option<(usize, i16)>,
@@ -193,34 +75,14 @@ fn walk(
 
 /// The goal SYNC_WRITEs' ticks, in order.
 fn goal_packets(bytes: &[u8]) -> Vec<Vec<u16>> {
-    let mut out = Vec::new();
-    let mut rest = bytes;
-    while rest.len() > 4 {
-        let len = usize::from(rest[3]) + 4;
-        let p = &rest[..len];
-        // SYNC_WRITE (0x83) of Goal Position, 2 bytes a servo.
-        if p[2] == 0xFE && p[4] == 0x83 && p[5] == registers::GOAL_POSITION.address && p[6] == 2 {
-            out.push(
-                p[7..len - 1]
-                    .chunks(3)
-                    .map(|b| u16::from_le_bytes([b[1], b[2]]))
-                    .collect(),
-            );
-        }
-        rest = &rest[len..];
-    }
-    out
-}
-
-fn reads_to(bytes: &[u8], id: u8, address: u8) -> usize {
-    let mut n = 0;
-    let mut rest = bytes;
-    while rest.len() > 4 {
-        let len = usize::from(rest[3]) + 4;
-        n += usize::from(rest[2] == id && rest[4] == 0x02 && rest[5] == address);
-        rest = &rest[len..];
-    }
-    n
+    let ids: Vec<u8> = BIOLOID_19.joints.iter().map(|j| j.servo_id).collect();
+    record_all(bytes, &ids)
+        .into_iter()
+        .filter_map(|s| match s {
+            Sent::Goals(g) => Some(g),
+            _ => None,
+        })
+        .collect()
 }
 
 /// The host controller's targets as goals for what the run read (the servos' factory
@@ -242,13 +104,10 @@ fn replay(genome: &Genome, bias: [i16; 3], sensed: &[Sensors]) -> Vec<Vec<u16>> 
             })
             .collect()
     };
-    let mut c = Controller::new(genome, &BIOLOID_19).unwrap();
-    c.set_gyro_bias_raw(bias);
-    let mut out = vec![goals(c.targets())];
-    for s in sensed {
-        out.push(goals(c.step_with(s)));
-    }
-    out
+    replay_targets(genome, bias, sensed)
+        .iter()
+        .map(goals)
+        .collect()
 }
 
 #[test]
@@ -266,11 +125,11 @@ fn a_closed_loop_genome_reads_the_imu_and_the_loads_every_net_update() {
     assert!(s.max < s.net_period / 10, "{s:?}");
     let bytes = bus.transport().written.borrow();
     assert_eq!(
-        reads_to(&bytes, 100, imu::DATA_ADDRESS),
+        reads_of(&bytes, 100, imu::DATA_ADDRESS),
         usize::from(GYRO_BIAS_SAMPLES) + 30
     );
-    assert_eq!(reads_to(&bytes, 15, registers::PRESENT_LOAD.address), 30);
-    assert_eq!(reads_to(&bytes, 16, registers::PRESENT_LOAD.address), 30);
+    assert_eq!(reads_of(&bytes, 15, registers::PRESENT_LOAD.address), 30);
+    assert_eq!(reads_of(&bytes, 16, registers::PRESENT_LOAD.address), 30);
     let goals = goal_packets(&bytes);
     let gait = &goals[goals.len() - 32..goals.len() - 1];
     assert_eq!(gait, replay(&g, seen.bias, &seen.sensed).as_slice());
@@ -332,7 +191,8 @@ fn a_missing_imu_is_a_typed_refusal_and_a_silent_one_a_safe_stop() {
 
     let mut silent = bus(true);
     // Answers the start-up reads, the bias and 10 net updates, then nothing.
-    silent.transport_mut().imu_answers = 2 + usize::from(GYRO_BIAS_SAMPLES) + 10;
+    let answered = 2 + usize::from(GYRO_BIAS_SAMPLES) + 10;
+    silent.transport_mut().silent_reads = answered + 1..usize::MAX;
     let (result, seen) = walk(&mut silent, &closed_loop(), 0, None);
     let r = result.unwrap().report;
     assert_eq!(r.reason, StopReason::Sensor(SensorFault::ImuSilent));
@@ -362,7 +222,7 @@ fn an_open_loop_genome_puts_the_same_bytes_on_the_bus_with_or_without_an_imu() {
         *with.transport().written.borrow()
     );
     assert_eq!(
-        reads_to(&with.transport().written.borrow(), 100, imu::DATA_ADDRESS),
+        reads_of(&with.transport().written.borrow(), 100, imu::DATA_ADDRESS),
         0
     );
 }

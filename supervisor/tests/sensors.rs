@@ -12,182 +12,44 @@ use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, AtomicI16, Ordering};
 use std::time::Duration;
 
-use common::{FakeClock, Time, expected_ticks, goal_writes, golden, packets};
-use controller::{BIOLOID_19, Controller, Feedback, Genome, SENSOR_INPUTS, Sensors};
+use common::{expected_ticks, goal_writes, golden, packets};
+use controller::{BIOLOID_19, Feedback, Genome, Sensors};
 use servo_bus::imu::{self, ImuReading};
-use servo_bus::instruction::{Instruction, InstructionRepr};
-use servo_bus::virtual_bus::{ControlTable, DeviceKind, LinearPlant, ServoPlant, VirtualBus};
-use servo_bus::{Bus, Config, Instant, registers};
+use servo_bus::virtual_bus::VirtualBus;
+use servo_bus::{Bus, registers};
 use supervisor::sensing::GYRO_BIAS_SAMPLES;
 use supervisor::{
     BusImu, Error, Event, Monitoring, Report, SensorFault, Settings, Spin, StopReason,
+};
+use test_support::virtual_link::{
+    FakeClock, SensorLink, SensorPlant, closed_loop, reads_of, replay_targets, sensor_bus,
 };
 
 /// The gyro's zero-rate reading in the plant, raw.
 const BIAS: [i16; 3] = [37, -21, 12];
 
-/// 19 servos moving as [`LinearPlant`] and an IMU sampling at 1 kHz: a level torso that
-/// sways (gyro = bias + a wobble, gravity on z plus a wobble), and ankle loads that move.
-struct Plant {
-    inner: LinearPlant<20>,
-    elapsed: Duration,
-}
-
-fn wobble(ms: u64, k: u64) -> i16 {
-    // Deterministic, both signs, every channel its own.
-    let x = ms.wrapping_mul(2_654_435_761).wrapping_add(k * 40_503);
-    ((x >> 8) % 601) as i16 - 300
-}
-
-impl ServoPlant for Plant {
-    fn advance(&mut self, tables: &mut [ControlTable], dt: Duration) {
-        self.inner.advance(tables, dt);
-        self.elapsed += dt;
-        let ms = self.elapsed.as_millis() as u64;
-        for t in tables.iter_mut() {
-            match (t.kind(), t.id()) {
-                (DeviceKind::Imu, _) => t.set_imu_reading(&ImuReading {
-                    sample_count: ms as u16,
-                    gyro_raw: [0, 1, 2].map(|k| BIAS[k] + wobble(ms, k as u64) / 10),
-                    accel_raw: [wobble(ms, 3), wobble(ms, 4), 16384 + wobble(ms, 5)],
-                }),
-                // The ankle pitch servos: 16 is the left, 15 the right.
-                (DeviceKind::Ax12, 16) => {
-                    t.set(&registers::PRESENT_LOAD, (ms % 1024) as u16);
-                }
-                (DeviceKind::Ax12, 15) => {
-                    t.set(&registers::PRESENT_LOAD, 1024 + (ms * 7 % 1024) as u16);
-                }
-                _ => {}
-            }
-        }
-    }
-}
-
-/// The virtual bus as a link on the fake clock, recording every byte written. With
-/// `wire`, writing costs the bytes' time at 1 Mbps and replies come after the Return
-/// Delay and their own wire time, so clock differences are bus time.
-struct Link {
-    vb: VirtualBus<Plant, 20>,
-    time: Time,
-    written: Rc<RefCell<Vec<u8>>>,
-    wire: bool,
-    /// READs of the IMU so far.
-    imu_reads: usize,
-    /// The IMU READs (counted from 1) that go unanswered.
-    silent_reads: std::ops::Range<usize>,
-    /// What the IMU reads instead of the plant's samples, if anything.
-    imu_override: Option<ImuReading>,
-}
-
-impl Link {
-    fn tick(&mut self) {
-        self.vb.advance_to(Instant::from_micros(self.time.get()));
-        if let (Some(r), Some(t)) = (self.imu_override, self.vb.servo_mut(imu::DEFAULT_ID)) {
-            t.set_imu_reading(&r);
-        }
-    }
-
-    /// Counts a READ of the IMU (the bus writes one packet per call) and makes the IMU
-    /// deaf for it if it is one of `silent_reads`.
-    fn count_imu_read(&mut self, packet: &[u8]) {
-        if packet.len() > 4 && packet[2] == imu::DEFAULT_ID && packet[4] == 0x02 {
-            self.imu_reads += 1;
-            let silent = self.silent_reads.contains(&self.imu_reads);
-            self.vb.set_silent(imu::DEFAULT_ID, silent);
-        }
-    }
-}
-
-impl embedded_io::ErrorType for Link {
-    type Error = Infallible;
-}
-
-impl embedded_io::Write for Link {
-    fn write(&mut self, buf: &[u8]) -> Result<usize, Infallible> {
-        if self.wire {
-            // 10 bits a byte at 1 Mbps: the servo hears the packet once it is all out.
-            self.time.set(self.time.get() + 10 * buf.len() as u64);
-        }
-        self.tick();
-        self.count_imu_read(buf);
-        self.written.borrow_mut().extend_from_slice(buf);
-        self.vb.write(buf)
-    }
-    fn flush(&mut self) -> Result<(), Infallible> {
-        Ok(())
-    }
-}
-
-impl embedded_io::Read for Link {
-    fn read(&mut self, buf: &mut [u8]) -> Result<usize, Infallible> {
-        self.tick();
-        self.vb.read(buf)
-    }
-}
-
-impl embedded_io::ReadReady for Link {
-    fn read_ready(&mut self) -> Result<bool, Infallible> {
-        self.tick();
-        self.vb.read_ready()
-    }
+/// The plant: the gyro at [`BIAS`], the left ankle's (16) load clockwise and moving,
+/// the right's (15) counter-clockwise (the direction bit, 1024, set) and moving.
+fn plant() -> SensorPlant {
+    SensorPlant::new(BIAS, |ms| {
+        [(ms % 1024) as u16, 1024 + (ms * 7 % 1024) as u16]
+    })
 }
 
 struct Rig {
-    bus: Bus<Link, FakeClock>,
+    bus: Bus<SensorLink, FakeClock>,
     written: Rc<RefCell<Vec<u8>>>,
 }
 
-/// 19 servos, the IMU at 100 if `with_imu`.
+/// 19 servos, the IMU at 100 if `with_imu`, wire timing at 1 Mbps if `wire`.
 fn rig(with_imu: bool, wire: bool) -> Rig {
-    let ids: Vec<u8> = (1..=19).collect();
-    let plant = Plant {
-        inner: LinearPlant::default(),
-        elapsed: Duration::ZERO,
-    };
-    let mut vb = VirtualBus::new(&ids, plant).unwrap();
-    if with_imu {
-        vb.add_imu(imu::DEFAULT_ID).unwrap();
-    }
-    if wire {
-        vb.set_reply_timing(true);
-        vb.set_line_baud(Some(1_000_000));
-    }
-    let time: Time = Rc::new(std::cell::Cell::new(0));
-    let written = Rc::new(RefCell::new(Vec::new()));
-    let link = Link {
-        vb,
-        time: Rc::clone(&time),
-        written: Rc::clone(&written),
-        wire,
-        imu_reads: 0,
-        silent_reads: 0..0,
-        imu_override: None,
-    };
-    let config = Config {
-        margin: Duration::from_millis(2),
-        ..Config::default()
-    };
-    Rig {
-        bus: Bus::new(link, FakeClock(time), config),
-        written,
-    }
+    let bus = sensor_bus(plant(), with_imu, wire);
+    let written = Rc::clone(&bus.transport().written);
+    Rig { bus, written }
 }
 
 /// READs of the IMU at start-up: its Model Number and its Return Delay Time.
 const START_READS: usize = 2;
-
-/// The golden gait with every coupling weight set (as controller/tests/feedback.rs
-/// builds one): a genome that feels every input.
-fn closed_loop() -> Genome {
-    let mut f = Feedback::NONE;
-    for (j, row) in f.weights.iter_mut().enumerate() {
-        for (k, w) in row.iter_mut().enumerate() {
-            *w = ((j * SENSOR_INPUTS + k) as f32 * 0.37).sin() * 0.8;
-        }
-    }
-    golden().with_feedback(f).unwrap()
-}
 
 fn settings(net_updates: u64, monitoring: Monitoring) -> Settings {
     Settings {
@@ -254,30 +116,12 @@ fn gait_part(rig: &Rig, report: &Report<19>) -> Vec<Vec<(u8, u16)>> {
     writes[writes.len() - 1 - n..writes.len() - 1].to_vec()
 }
 
-/// READ instructions to `id` at `address`, in order.
-fn reads_of(bytes: &[u8], id: u8, address: u8) -> usize {
-    packets(bytes)
-        .iter()
-        .filter(|(_, raw, _)| {
-            let p = servo_bus::packet::Packet::new_checked(&raw[..]).unwrap();
-            p.id() == id
-                && matches!(
-                    InstructionRepr::parse(&p).unwrap().instruction,
-                    Instruction::Read { address: a, .. } if a == address
-                )
-        })
-        .count()
-}
-
 /// The host controller fed what the run says it read: its targets as ticks.
 fn replay(genome: &Genome, bias: [i16; 3], sensed: &[Sensors]) -> Vec<Vec<(u8, u16)>> {
-    let mut c = Controller::new(genome, &BIOLOID_19).unwrap();
-    c.set_gyro_bias_raw(bias);
-    let mut out = vec![expected_ticks(c.targets())];
-    for s in sensed {
-        out.push(expected_ticks(c.step_with(s)));
-    }
-    out
+    replay_targets(genome, bias, sensed)
+        .iter()
+        .map(expected_ticks)
+        .collect()
 }
 
 #[test]
@@ -389,14 +233,7 @@ fn a_servo_where_the_imu_should_be_is_refused() {
     // Servo 19 answers at ID 100's place: a 20th AX-12A with ID 100.
     let mut rig = rig(false, false);
     let ids: Vec<u8> = (1..=19).chain([100]).collect();
-    rig.bus.transport_mut().vb = VirtualBus::new(
-        &ids,
-        Plant {
-            inner: LinearPlant::default(),
-            elapsed: Duration::ZERO,
-        },
-    )
-    .unwrap();
+    rig.bus.transport_mut().vb = VirtualBus::new(&ids, plant()).unwrap();
     let (result, _) = walk(
         &mut rig,
         &closed_loop(),

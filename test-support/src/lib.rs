@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
+pub mod virtual_link;
 pub mod wire;
 
 use std::path::{Path, PathBuf};

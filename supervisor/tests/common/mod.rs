@@ -8,26 +8,13 @@ use std::convert::Infallible;
 use std::rc::Rc;
 use std::time::Duration;
 
-use controller::{BIOLOID_19, Genome};
+use controller::BIOLOID_19;
 use servo_bus::decoder::Decoder;
 use servo_bus::instruction::{Instruction, InstructionRepr};
 use servo_bus::virtual_bus::{ControlTable, LinearPlant, ServoPlant, VirtualBus};
 use servo_bus::{Bus, Config, Instant, PositionTicks, StatusError, registers};
 
-pub const GOLDEN: &str = include_str!("../../../controller/tests/golden/genome.json");
-
-/// Microseconds, shared by the clock and the link; each reading moves it 20 µs.
-pub type Time = Rc<Cell<u64>>;
-
-pub struct FakeClock(pub Time);
-
-impl servo_bus::Clock for FakeClock {
-    fn now(&mut self) -> Instant {
-        let t = self.0.get();
-        self.0.set(t + 20);
-        Instant::from_micros(t)
-    }
-}
+pub use test_support::virtual_link::{FakeClock, Time, golden};
 
 /// A plant that moves like [`LinearPlant`] and raises an error or a temperature
 /// on one servo from a given time on.
@@ -197,10 +184,6 @@ pub fn rig(ids: &[u8], fault: Option<(Duration, usize, Fault)>) -> Rig {
 
 pub fn all_ids() -> Vec<u8> {
     (1..=19).collect()
-}
-
-pub fn golden() -> Genome {
-    Genome::from_json(GOLDEN).unwrap()
 }
 
 /// A SYNC_WRITE's start address, data length per servo and blocks.
