@@ -74,7 +74,8 @@ impl fmt::Display for MpiError {
 
 impl std::error::Error for MpiError {}
 
-/// A wire message that is not what [`encode_jobs`] or [`encode_outcomes`] write.
+/// A wire message that is not what `mpi::encode_jobs` or `mpi::encode_outcomes` write
+/// (feature `mpi`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WireError {
     /// The message is not a whole number of records.
@@ -84,14 +85,14 @@ pub enum WireError {
         /// The size of one record, bytes.
         record: usize,
     },
-    /// A job's flag byte has bits other than [`FLAG_QUIET`] and [`FLAG_FALLS_ONLY`].
+    /// A job's flag byte has bits other than `mpi::FLAG_QUIET` and `mpi::FLAG_FALLS_ONLY`.
     Flag {
         /// The job's index in the message.
         job: usize,
         /// The byte found.
         value: u8,
     },
-    /// An outcome's flag byte has bits other than [`FLAG_FELL`].
+    /// An outcome's flag byte has bits other than `mpi::FLAG_FELL`.
     OutcomeFlag {
         /// The outcome's index in the message.
         outcome: usize,
