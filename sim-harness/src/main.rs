@@ -151,11 +151,16 @@ impl GenomeSource {
         let Some(path) = &self.genome else {
             bail!("give --genome FILE, --standing, --marching or --paper-initial SEED");
         };
-        let bytes = std::fs::read(path)
-            .with_context(|| format!("cannot read genome file {}", path.display()))?;
-        Genome::from_file_bytes(&bytes)
-            .map_err(|e| anyhow::anyhow!("{}: not a genome file: {e}", path.display()))
+        read_genome(path)
     }
+}
+
+/// A genome file (binary or JSON), with the path in either error.
+fn read_genome(path: &Path) -> Result<Genome> {
+    let bytes = std::fs::read(path)
+        .with_context(|| format!("cannot read genome file {}", path.display()))?;
+    Genome::from_file_bytes(&bytes)
+        .map_err(|e| anyhow::anyhow!("{}: not a genome file: {e}", path.display()))
 }
 
 #[derive(Args, Debug, Clone)]
@@ -595,10 +600,7 @@ fn cmd_plot_oscillator(a: PlotOscillatorArgs) -> Result<ExitCode> {
     }
     let (genome, outputs, title) = match (&a.genome, &a.weights) {
         (Some(path), _) => {
-            let bytes = std::fs::read(path)
-                .with_context(|| format!("cannot read genome file {}", path.display()))?;
-            let g = Genome::from_file_bytes(&bytes)
-                .map_err(|e| anyhow::anyhow!("{}: not a genome file: {e}", path.display()))?;
+            let g = read_genome(path)?;
             let name = path
                 .file_name()
                 .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
@@ -627,9 +629,7 @@ fn cmd_plot_oscillator(a: PlotOscillatorArgs) -> Result<ExitCode> {
 
 fn bench_genome(path: &Option<PathBuf>) -> Result<Genome> {
     if let Some(p) = path {
-        let bytes = std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?;
-        return Genome::from_file_bytes(&bytes)
-            .map_err(|e| anyhow::anyhow!("{}: not a genome file: {e}", p.display()));
+        return read_genome(p);
     }
     Ok(sim_harness::gaits::marching())
 }
