@@ -649,22 +649,13 @@ impl Config {
                 ));
             }
         }
-        if !self.fitness.engine.is_available() {
-            return Err(range(
-                "fitness.engine",
-                "this build has no MuJoCo engine: build evolve with --features mujoco \
-                 after `source sim-harness/mujoco-env.sh` (see sim-harness/README.md)"
-                    .to_string(),
-            ));
-        }
-        if self.fitness.engine == sim_harness::EngineKind::Mujoco
-            && self.fitness.servo != sim_harness::ServoModel::Ax12
-        {
-            return Err(range(
-                "fitness.engine",
-                "the MuJoCo engine models the AX-12 servo only (fitness.servo = \"ax12\")"
-                    .to_string(),
-            ));
+        let sim = sim_harness::SimConfig {
+            engine: self.fitness.engine,
+            servo: self.fitness.servo,
+            ..sim_harness::SimConfig::default()
+        };
+        if let Some(why) = sim_harness::engine::unsupported(&sim) {
+            return Err(range("fitness.engine", why.to_string()));
         }
         if let Err(e) = self.randomize.validate() {
             return Err(ConfigError::Range {

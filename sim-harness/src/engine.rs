@@ -200,9 +200,37 @@ impl Engine for World {
     }
 }
 
+/// Why this build cannot run `cfg` in the engine it names, or `None`: the engine is not
+/// built in, or it is MuJoCo and `cfg` asks for what that world does not model
+/// ([`mujoco_unsupported`]). `build_engine` and evolve's configuration check ask here.
+pub fn unsupported(cfg: &SimConfig) -> Option<&'static str> {
+    match cfg.engine {
+        EngineKind::Rapier => None,
+        EngineKind::Mujoco if !EngineKind::Mujoco.is_available() => Some(
+            "this build has no MuJoCo engine: build with --features mujoco after \
+             `source sim-harness/mujoco-env.sh` (see sim-harness/README.md)",
+        ),
+        EngineKind::Mujoco => mujoco_unsupported(cfg),
+    }
+}
+
+/// What `cfg` asks for that the rapier world models and the MuJoCo one does not (yet), or
+/// `None`. It is refused, not silently ignored.
+pub fn mujoco_unsupported(cfg: &SimConfig) -> Option<&'static str> {
+    if cfg.servo != crate::world::ServoModel::Ax12 {
+        Some("the MuJoCo engine models the AX-12 servo only (no --servo ideal)")
+    } else if cfg.rough_floor.is_some() {
+        Some("the MuJoCo engine has no rough floor (height field) yet")
+    } else if cfg.implicit_compliance {
+        Some("the MuJoCo engine has no implicit-compliance option")
+    } else {
+        None
+    }
+}
+
 /// Builds a world in the engine `cfg.engine` names: the model standing at q = 0 with its
 /// lowest point `clearance_m` above the floor (or its root fixed there), servo `k` with
-/// `params[k]`. [`WorldError::BadConfig`] when this build lacks the engine.
+/// `params[k]`. [`WorldError::BadConfig`] when this build cannot run it ([`unsupported`]).
 pub fn build_engine(
     model: &RobotModel,
     cfg: &SimConfig,
@@ -210,6 +238,9 @@ pub fn build_engine(
     clearance_m: f32,
     fixed_root: bool,
 ) -> Result<Box<dyn Engine>, WorldError> {
+    if let Some(why) = unsupported(cfg) {
+        return Err(WorldError::BadConfig(why));
+    }
     match cfg.engine {
         EngineKind::Rapier => Ok(Box::new(World::new(
             model,
@@ -218,13 +249,6 @@ pub fn build_engine(
             clearance_m,
             fixed_root,
         )?)),
-        // What the rapier world models and the MuJoCo one does not (yet) is refused,
-        // not silently ignored.
-        EngineKind::Mujoco if cfg.servo != crate::world::ServoModel::Ax12 => {
-            Err(WorldError::BadConfig(
-                "the MuJoCo engine models the AX-12 servo only (no --servo ideal)",
-            ))
-        }
         #[cfg(feature = "mujoco")]
         EngineKind::Mujoco => Ok(Box::new(crate::mujoco::MujocoWorld::new(
             model,
@@ -234,9 +258,8 @@ pub fn build_engine(
             fixed_root,
         )?)),
         #[cfg(not(feature = "mujoco"))]
-        EngineKind::Mujoco => Err(WorldError::BadConfig(
-            "this build has no MuJoCo engine (build sim-harness with --features mujoco, see its README)",
-        )),
+        // Refused above by `unsupported`, with the command that enables it.
+        EngineKind::Mujoco => Err(WorldError::BadConfig("this build has no MuJoCo engine")),
     }
 }
 

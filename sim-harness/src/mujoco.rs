@@ -331,8 +331,8 @@ pub struct MujocoWorld {
 }
 
 impl MujocoWorld {
-    /// Builds the world: see [`crate::World::new`]; in addition a rough floor and the
-    /// implicit-compliance option are not supported here ([`WorldError::BadConfig`]).
+    /// Builds the world: see [`crate::World::new`]; what this world does not model
+    /// ([`crate::engine::mujoco_unsupported`]) is [`WorldError::BadConfig`].
     pub fn new(
         model: &RobotModel,
         cfg: &SimConfig,
@@ -347,15 +347,8 @@ impl MujocoWorld {
                 got: params.len(),
             });
         }
-        if cfg.rough_floor.is_some() {
-            return Err(WorldError::BadConfig(
-                "the MuJoCo engine has no rough floor (height field) yet",
-            ));
-        }
-        if cfg.implicit_compliance {
-            return Err(WorldError::BadConfig(
-                "the MuJoCo engine has no implicit-compliance option",
-            ));
+        if let Some(why) = crate::engine::mujoco_unsupported(cfg) {
+            return Err(WorldError::BadConfig(why));
         }
         let xml = mjcf(model, cfg, params, clearance_m, fixed_root)?;
         let m = compiled(&xml)?;
