@@ -103,6 +103,22 @@ pub struct SearchConfig {
     /// directory alone.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub start: Option<Vec<f64>>,
+    /// Closed loop: evolve the 80 sensor-coupling weights (8 inputs to each of the 10
+    /// output neurons, `controller::sensors`) with the 34 genes, 114 genes in all. They
+    /// start at zero, the open-loop gait, unless `start` has 114 genes. The episodes then
+    /// read the simulated IMU and ankle loads, with the sensor noise of `fitness.noise`.
+    pub feedback: bool,
+}
+
+impl SearchConfig {
+    /// Genes of a searched genome: 34, or 114 with `feedback`.
+    pub fn genes(&self) -> usize {
+        if self.feedback {
+            crate::job::CLOSED_LOOP_LEN
+        } else {
+            controller::GENOME_LEN
+        }
+    }
 }
 
 /// `[ga]`
@@ -135,6 +151,11 @@ pub struct CmaesConfig {
     /// Relative initial spread of the four oscillator weights against the neuron genes
     /// (the oscillator already oscillates at the start; it needs smaller steps).
     pub oscillator_scale: f64,
+    /// Relative initial spread of the 80 sensor-coupling weights of a closed-loop search
+    /// (`search.feedback`) against the neuron genes: an input is of the order of 1 rad/s
+    /// or 1 rad, and a neuron's whole output range is ±1, so the coupling needs smaller
+    /// steps than the gait.
+    pub feedback_scale: f64,
     /// IPOP restarts allowed (each doubles the population).
     pub max_restarts: u32,
     /// Restart when σ·max(√diag C) falls below this.
@@ -292,6 +313,7 @@ impl Default for SearchConfig {
             population: 16,
             problem: ProblemKind::Walk,
             start: None,
+            feedback: false,
         }
     }
 }
@@ -315,6 +337,7 @@ impl Default for CmaesConfig {
         CmaesConfig {
             sigma0: 0.1,
             oscillator_scale: 0.1,
+            feedback_scale: 0.3,
             max_restarts: 0,
             tol_x: 1e-9,
             stagnation_generations: 100,
@@ -524,6 +547,12 @@ impl Config {
             1e-6,
             100.0,
         )?;
+        check_f64(
+            "cmaes.feedback_scale",
+            self.cmaes.feedback_scale,
+            1e-6,
+            100.0,
+        )?;
         check_int("cmaes.max_restarts", self.cmaes.max_restarts, 0, 20)?;
         check_f64("cmaes.tol_x", self.cmaes.tol_x, 0.0, 1.0)?;
         check_int(
@@ -621,14 +650,16 @@ impl Config {
             1000,
         )?;
         if let Some(start) = &self.search.start {
-            if start.len() != controller::GENOME_LEN {
+            let open = controller::GENOME_LEN;
+            if start.len() != open && start.len() != self.search.genes() {
+                let want = if self.search.feedback {
+                    format!("{open} or {}", self.search.genes())
+                } else {
+                    format!("{open} (114 with search.feedback = true)")
+                };
                 return Err(range(
                     "search.start",
-                    format!(
-                        "{} genes, the genome has {}",
-                        start.len(),
-                        controller::GENOME_LEN
-                    ),
+                    format!("{} genes, the genome has {want}", start.len()),
                 ));
             }
             let bound = f64::from(controller::genome::GENE_BOUND);
@@ -758,6 +789,9 @@ threads = 0            # local evaluator threads (0 = one per core); results do 
 strategy = "cmaes"     # "cmaes" (CMA-ES with IPOP restarts) or "ga"
 population = 16        # genomes per generation (CMA-ES: initial lambda)
 problem = "walk"       # "walk" (the simulated Bioloid), or test functions "sphere", "rosenbrock"
+feedback = false       # closed loop: evolve the 80 sensor-coupling weights too (114 genes),
+                       # from zero (the open-loop gait); the episodes read the simulated IMU
+# start = [...]        # the genes to start from (evolve --from G.json writes it)
 
 [ga]
 tournament = 3         # tournament size
@@ -771,6 +805,7 @@ min_sigma = 1e-6       # lower bound of the step
 [cmaes]
 sigma0 = 0.1                 # initial step size
 oscillator_scale = 0.1       # initial spread of the 4 oscillator weights relative to the rest
+feedback_scale = 0.3         # initial spread of the 80 coupling weights (search.feedback)
 max_restarts = 0             # IPOP restarts (each doubles the population)
 tol_x = 1e-9                 # restart when the search distribution is this narrow
 stagnation_generations = 100 # restart when the median fitness stopped rising over this many generations

@@ -7,16 +7,17 @@
 //! episode index) by [`derive_seed`], so a result never depends on which thread, process
 //! or node ran it, nor in which order.
 
-use controller::GENOME_LEN;
+use controller::{BIOLOID_19, Feedback, GENOME_LEN, Genome};
 use serde::{Deserialize, Serialize};
 
 use crate::mpi_error::MpiError;
 
 /// One episode to run.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Job {
-    /// The genes of the genome.
-    pub genes: [f32; GENOME_LEN],
+    /// The genes of the genome: the 34 open-loop genes, then, for a closed-loop search
+    /// (`search.feedback`), the 80 sensor-coupling weights ([`genome_of`]).
+    pub genes: Vec<f32>,
     /// The episode's noise seed.
     pub seed: u64,
     /// Simulated seconds.
@@ -101,6 +102,36 @@ pub trait Evaluator {
     fn evaluate(&self, jobs: &[Job]) -> Result<Vec<Outcome>, EvalError>;
 }
 
+/// Genes of a closed-loop search: the 34 open-loop genes, then the 80 sensor-coupling
+/// weights neuron by neuron ([`Feedback::flat`]).
+pub const CLOSED_LOOP_LEN: usize = GENOME_LEN + Feedback::LEN;
+
+/// The genes as a Bioloid genome (native backend, 10 Hz): 34 genes make an open-loop
+/// genome, [`CLOSED_LOOP_LEN`] a closed-loop one. `None` for another count or invalid
+/// genes.
+pub fn genome_of(genes: &[f32]) -> Option<Genome> {
+    let open: [f32; GENOME_LEN] = genes.get(..GENOME_LEN)?.try_into().ok()?;
+    let genome = Genome::for_layout(open, &BIOLOID_19).ok()?;
+    match genes.len() {
+        GENOME_LEN => Some(genome),
+        CLOSED_LOOP_LEN => {
+            let flat: &[f32; Feedback::LEN] = genes[GENOME_LEN..].try_into().ok()?;
+            genome.with_feedback(Feedback::from_flat(flat)).ok()
+        }
+        _ => None,
+    }
+}
+
+/// The search genes of a genome: its 34 genes, and its coupling weights too when
+/// `closed_loop` (zeros for an open-loop genome: the open-loop gait).
+pub fn genes_of(genome: &Genome, closed_loop: bool) -> Vec<f32> {
+    let mut genes = genome.genes().to_vec();
+    if closed_loop {
+        genes.extend_from_slice(&genome.feedback().flat());
+    }
+    genes
+}
+
 /// The seed of episode `k` of genome `index` in `generation`: SplitMix64 over the four
 /// numbers, so neighbouring indices give unrelated seeds.
 pub fn derive_seed(run_seed: u64, generation: u64, index: u64, k: u64) -> u64 {
@@ -119,6 +150,25 @@ pub fn derive_seed(run_seed: u64, generation: u64, index: u64, k: u64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn genes_make_open_and_closed_loop_genomes() {
+        let walker = Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+        let open = genes_of(&walker, false);
+        assert_eq!(genome_of(&open), Some(walker));
+        let mut closed = genes_of(&walker, true);
+        assert_eq!(closed.len(), CLOSED_LOOP_LEN);
+        // Zero coupling is the open-loop genome itself.
+        assert_eq!(genome_of(&closed), Some(walker));
+        closed[GENOME_LEN + 8 * 3 + 5] = 0.25;
+        let g = genome_of(&closed).unwrap();
+        assert!(g.is_closed_loop());
+        assert_eq!(g.feedback().weights[3][5], 0.25);
+        assert_eq!(genes_of(&g, true), closed);
+        assert_eq!(genome_of(&closed[..40]), None);
+        closed[GENOME_LEN] = f32::NAN;
+        assert_eq!(genome_of(&closed), None);
+    }
 
     #[test]
     fn seeds_differ_in_every_coordinate_and_are_stable() {

@@ -60,13 +60,18 @@ struct Args {
     /// Override search.population.
     #[arg(long)]
     population: Option<usize>,
-    /// Start the search from this genome file (JSON or binary; its 34 genes become
+    /// Start the search from this genome file (JSON or binary; its genes become
     /// search.start: CMA-ES's initial mean), e.g. to breed a known gait on for other
-    /// robots with [randomize]. Give it a small cmaes.sigma0 (0.005 for the committed
-    /// walkers): at the default 0.1, or even 0.03, the first generation's samples are
-    /// no longer the gait.
+    /// robots with [randomize], or to close the loop around it (--feedback). Give it a
+    /// small cmaes.sigma0 (0.005 for the committed walkers): at the default 0.1, or even
+    /// 0.03, the first generation's samples are no longer the gait. A closed-loop genome
+    /// needs --feedback (or search.feedback = true).
     #[arg(long, value_name = "GENOME", conflicts_with = "resume")]
     from: Option<PathBuf>,
+    /// Closed loop (search.feedback = true): evolve the 80 sensor-coupling weights with the
+    /// 34 genes, from zero, the open-loop gait of --from or of the start.
+    #[arg(long, conflicts_with = "resume")]
+    feedback: bool,
     /// Override run.threads (0 = one per core). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
@@ -208,18 +213,23 @@ fn open_run(args: &Args) -> Result<Run> {
     if args.no_validate {
         config.validate.enabled = false;
     }
+    if args.feedback {
+        config.search.feedback = true;
+    }
     if let Some(path) = &args.from {
         let bytes = std::fs::read(path)
             .with_context(|| format!("--from: cannot read genome file {}", path.display()))?;
         let g = controller::Genome::from_file_bytes(&bytes)
             .map_err(|e| anyhow::anyhow!("--from {}: not a genome file: {e}", path.display()))?;
-        if g.is_closed_loop() {
+        if g.is_closed_loop() && !config.search.feedback {
             bail!(
-                "--from {}: a closed-loop genome; the search evolves the 34 open-loop genes only",
+                "--from {}: a closed-loop genome, but this search evolves the 34 open-loop \
+                 genes only: add --feedback (search.feedback = true)",
                 path.display()
             );
         }
-        config.search.start = Some(g.genes().iter().map(|v| f64::from(*v)).collect());
+        let genes = evolve::job::genes_of(&g, config.search.feedback);
+        config.search.start = Some(genes.iter().map(|v| f64::from(*v)).collect());
     }
     config.validate().context("command-line overrides")?;
     let name = args.name.clone().unwrap_or_else(default_name);

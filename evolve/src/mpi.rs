@@ -31,7 +31,6 @@ use std::collections::VecDeque;
 use std::fmt;
 use std::time::{Duration, Instant};
 
-use controller::GENOME_LEN;
 use mpi::Threading;
 use mpi::environment::Universe;
 use mpi::point_to_point::MatchedReceiveVec;
@@ -44,9 +43,13 @@ use crate::job::{EvalError, Evaluator, Job, Outcome};
 /// Exit code of a run stopped because a worker rank died or hung (resumable).
 pub const EXIT_WORKER_LOST: i32 = 4;
 
-/// Bytes of one [`Job`] on the wire: 34 genes (f32), seed (u64), episode length (f64),
-/// a flag byte (bit 0 noise-free, bit 1 falls only; other bits are refused).
-pub const JOB_BYTES: usize = GENOME_LEN * 4 + 8 + 8 + 1;
+/// Bytes of one [`Job`] with `genes` genes on the wire: the gene count (u16), the genes
+/// (f32), seed (u64), episode length (f64), a flag byte (bit 0 noise-free, bit 1 falls
+/// only; other bits are refused). 2 + 34·4 + 17 = 155 bytes for an open-loop genome,
+/// 475 for a closed-loop one.
+pub const fn job_bytes(genes: usize) -> usize {
+    2 + genes * 4 + 8 + 8 + 1
+}
 /// Bytes of one [`Outcome`] on the wire: five f64 and a flag byte (bit 0 fell; other
 /// bits are refused).
 pub const OUTCOME_BYTES: usize = 5 * 8 + 1;
@@ -75,13 +78,16 @@ pub const FLAG_FALLS_ONLY: u8 = 0x02;
 /// Bit 0 of an outcome's flag byte: [`Outcome::fell`].
 pub const FLAG_FELL: u8 = 0x01;
 
-/// The jobs as bytes: per job the genes, the seed and the episode length, little-endian,
-/// bit-exact (NaN payloads and −0 included), then a flag byte ([`FLAG_QUIET`],
-/// [`FLAG_FALLS_ONLY`]).
+/// The jobs as bytes: per job the gene count, the genes, the seed and the episode
+/// length, little-endian, bit-exact (NaN payloads and −0 included), then a flag byte
+/// ([`FLAG_QUIET`], [`FLAG_FALLS_ONLY`]). A job has at most `u16::MAX` genes (a
+/// configuration has 34 or 114).
 pub fn encode_jobs(jobs: &[Job]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(jobs.len() * JOB_BYTES);
+    let mut out = Vec::with_capacity(jobs.iter().map(|j| job_bytes(j.genes.len())).sum());
     for j in jobs {
-        for g in &j.genes {
+        let n = u16::try_from(j.genes.len()).unwrap_or(u16::MAX);
+        out.extend_from_slice(&n.to_le_bytes());
+        for g in j.genes.iter().take(usize::from(n)) {
             out.extend_from_slice(&g.to_bits().to_le_bytes());
         }
         out.extend_from_slice(&j.seed.to_le_bytes());
@@ -105,33 +111,48 @@ fn records(bytes: &[u8], record: usize) -> Result<std::slice::ChunksExact<'_, u8
     Ok(chunks)
 }
 
-/// The jobs [`encode_jobs`] wrote; refused if the length is not a multiple of
-/// [`JOB_BYTES`] or a flag byte has unknown bits.
+/// The jobs [`encode_jobs`] wrote; refused if the message ends inside a record or a flag
+/// byte has unknown bits.
 pub fn decode_jobs(bytes: &[u8]) -> Result<Vec<Job>, WireError> {
-    records(bytes, JOB_BYTES)?
-        .enumerate()
-        .map(|(i, c)| {
-            let mut genes = [0.0f32; GENOME_LEN];
-            for (g, b) in genes.iter_mut().zip(c.chunks_exact(4)) {
-                *g = f32::from_bits(u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
-            }
-            let tail = &c[GENOME_LEN * 4..];
-            let flags = tail[16];
-            if flags & !(FLAG_QUIET | FLAG_FALLS_ONLY) != 0 {
-                return Err(WireError::Flag {
-                    job: i,
-                    value: flags,
-                });
-            }
-            Ok(Job {
-                genes,
-                seed: u64_le(&tail[..8]),
-                episode_s: f64::from_bits(u64_le(&tail[8..16])),
-                quiet: flags & FLAG_QUIET != 0,
-                falls_only: flags & FLAG_FALLS_ONLY != 0,
-            })
-        })
-        .collect()
+    let mut jobs = Vec::new();
+    let mut rest = bytes;
+    while !rest.is_empty() {
+        let i = jobs.len();
+        let n = match rest {
+            [a, b, ..] => usize::from(u16::from_le_bytes([*a, *b])),
+            _ => 0,
+        };
+        let need = job_bytes(n);
+        if rest.len() < need {
+            return Err(WireError::Truncated {
+                job: i,
+                need,
+                left: rest.len(),
+            });
+        }
+        let (c, next) = rest.split_at(need);
+        rest = next;
+        let genes = c[2..2 + 4 * n]
+            .chunks_exact(4)
+            .map(|b| f32::from_bits(u32::from_le_bytes([b[0], b[1], b[2], b[3]])))
+            .collect();
+        let tail = &c[2 + 4 * n..];
+        let flags = tail[16];
+        if flags & !(FLAG_QUIET | FLAG_FALLS_ONLY) != 0 {
+            return Err(WireError::Flag {
+                job: i,
+                value: flags,
+            });
+        }
+        jobs.push(Job {
+            genes,
+            seed: u64_le(&tail[..8]),
+            episode_s: f64::from_bits(u64_le(&tail[8..16])),
+            quiet: flags & FLAG_QUIET != 0,
+            falls_only: flags & FLAG_FALLS_ONLY != 0,
+        });
+    }
+    Ok(jobs)
 }
 
 /// The outcomes as bytes: fitness, distance, speed, survived time, heading, f64
@@ -819,9 +840,13 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    fn job(genes: [f32; GENOME_LEN], seed: u64, episode_s: f64) -> Job {
+    use controller::GENOME_LEN;
+
+    const JOB_BYTES: usize = job_bytes(GENOME_LEN);
+
+    fn job(genes: &[f32], seed: u64, episode_s: f64) -> Job {
         Job {
-            genes,
+            genes: genes.to_vec(),
             seed,
             episode_s,
             quiet: false,
@@ -830,52 +855,68 @@ mod tests {
     }
 
     #[test]
-    fn job_layout_is_little_endian_genes_seed_length() {
+    fn job_layout_is_little_endian_count_genes_seed_length() {
         let mut genes = [0.0f32; GENOME_LEN];
         genes[0] = 1.0;
         genes[GENOME_LEN - 1] = -0.0;
-        let bytes = encode_jobs(&[job(genes, 0x0102_0304_0506_0708, 2.5)]);
+        let bytes = encode_jobs(&[job(&genes, 0x0102_0304_0506_0708, 2.5)]);
         assert_eq!(bytes.len(), JOB_BYTES);
-        assert_eq!(&bytes[..4], &[0x00, 0x00, 0x80, 0x3f]); // 1.0f32
-        assert_eq!(
-            &bytes[(GENOME_LEN - 1) * 4..GENOME_LEN * 4],
-            &[0, 0, 0, 0x80]
-        ); // −0
-        assert_eq!(
-            &bytes[GENOME_LEN * 4..GENOME_LEN * 4 + 8],
-            &[8, 7, 6, 5, 4, 3, 2, 1]
-        );
+        assert_eq!(JOB_BYTES, 155);
+        assert_eq!(&bytes[..2], &[34, 0]);
+        assert_eq!(&bytes[2..6], &[0x00, 0x00, 0x80, 0x3f]); // 1.0f32
+        let g_end = 2 + GENOME_LEN * 4;
+        assert_eq!(&bytes[g_end - 4..g_end], &[0, 0, 0, 0x80]); // −0
+        assert_eq!(&bytes[g_end..g_end + 8], &[8, 7, 6, 5, 4, 3, 2, 1]);
         assert_eq!(&bytes[JOB_BYTES - 9..JOB_BYTES - 1], &2.5f64.to_le_bytes());
         assert_eq!(bytes[JOB_BYTES - 1], 0);
         let quiet = Job {
             quiet: true,
-            ..job(genes, 1, 2.5)
+            ..job(&genes, 1, 2.5)
         };
-        assert_eq!(encode_jobs(&[quiet])[JOB_BYTES - 1], 1);
-        assert_eq!(decode_jobs(&encode_jobs(&[quiet])).unwrap(), vec![quiet]);
+        assert_eq!(encode_jobs(std::slice::from_ref(&quiet))[JOB_BYTES - 1], 1);
+        assert_eq!(
+            decode_jobs(&encode_jobs(std::slice::from_ref(&quiet))).unwrap(),
+            vec![quiet]
+        );
         let falls_only = Job {
             falls_only: true,
-            ..job(genes, 1, 2.5)
+            ..job(&genes, 1, 2.5)
         };
-        assert_eq!(encode_jobs(&[falls_only])[JOB_BYTES - 1], 2);
+        assert_eq!(
+            encode_jobs(std::slice::from_ref(&falls_only))[JOB_BYTES - 1],
+            2
+        );
         let both = Job {
             quiet: true,
-            ..falls_only
+            ..falls_only.clone()
         };
-        assert_eq!(encode_jobs(&[both])[JOB_BYTES - 1], 3);
+        assert_eq!(encode_jobs(std::slice::from_ref(&both))[JOB_BYTES - 1], 3);
         assert_eq!(
-            decode_jobs(&encode_jobs(&[falls_only, both])).unwrap(),
+            decode_jobs(&encode_jobs(&[falls_only.clone(), both.clone()])).unwrap(),
             vec![falls_only, both]
         );
+    }
+
+    #[test]
+    fn closed_loop_jobs_carry_their_114_genes() {
+        let mut genes = vec![0.25f32; crate::job::CLOSED_LOOP_LEN];
+        genes[113] = -3.5;
+        let jobs = [job(&genes, 9, 1.0), job(&[0.5; GENOME_LEN], 10, 2.0)];
+        let bytes = encode_jobs(&jobs);
+        assert_eq!(bytes.len(), job_bytes(114) + JOB_BYTES);
+        assert_eq!(job_bytes(114), 475);
+        assert_eq!(&bytes[..2], &[114, 0]);
+        assert_eq!(decode_jobs(&bytes).unwrap(), jobs.to_vec());
     }
 
     #[test]
     fn nan_payloads_and_signed_zeros_survive() {
         let mut genes = [f32::from_bits(0x7fc0_1234); GENOME_LEN];
         genes[1] = -0.0;
-        let j = job(genes, u64::MAX, f64::from_bits(0x7ff8_0000_0000_0042));
-        let back = decode_jobs(&encode_jobs(&[j])).unwrap();
-        assert_eq!(back[0].genes.map(f32::to_bits), j.genes.map(f32::to_bits));
+        let j = job(&genes, u64::MAX, f64::from_bits(0x7ff8_0000_0000_0042));
+        let back = decode_jobs(&encode_jobs(std::slice::from_ref(&j))).unwrap();
+        let bits = |g: &[f32]| g.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&back[0].genes), bits(&j.genes));
         assert_eq!(back[0].episode_s.to_bits(), j.episode_s.to_bits());
         let o = Outcome {
             fitness: f64::NEG_INFINITY,
@@ -900,15 +941,24 @@ mod tests {
 
     #[test]
     fn truncated_messages_are_refused_not_a_panic() {
-        let bytes = encode_jobs(&[job([0.5; GENOME_LEN], 1, 1.0); 2]);
+        let bytes = encode_jobs(&[
+            job(&[0.5; GENOME_LEN], 1, 1.0),
+            job(&[0.5; GENOME_LEN], 1, 1.0),
+        ]);
         assert_eq!(decode_jobs(&[]).unwrap(), vec![]);
         assert_eq!(
             decode_jobs(&bytes[..JOB_BYTES + 3]),
-            Err(WireError::Length {
-                len: JOB_BYTES + 3,
-                record: JOB_BYTES
+            Err(WireError::Truncated {
+                job: 1,
+                need: JOB_BYTES,
+                left: 3
             })
         );
+        // One byte: not even a gene count.
+        assert!(decode_jobs(&[7]).is_err());
+        // A gene count larger than the message.
+        let e = decode_jobs(&[0xff, 0xff, 0, 0]).unwrap_err();
+        assert!(e.to_string().contains("job 0"), "{e}");
         let mut bad = bytes.clone();
         bad[2 * JOB_BYTES - 1] = 4;
         assert_eq!(decode_jobs(&bad), Err(WireError::Flag { job: 1, value: 4 }));
@@ -969,13 +1019,14 @@ mod tests {
                 .map(|k| Job {
                     quiet: k % 2 == 1,
                     falls_only: k % 4 >= 2,
-                    ..job(g, seed ^ k, f64::from_bits(len_bits))
+                    ..job(&g, seed ^ k, f64::from_bits(len_bits))
                 })
                 .collect();
             let back = decode_jobs(&encode_jobs(&jobs)).unwrap();
             prop_assert_eq!(back.len(), n);
             for (a, b) in back.iter().zip(&jobs) {
-                prop_assert_eq!(a.genes.map(f32::to_bits), b.genes.map(f32::to_bits));
+                let bits = |g: &[f32]| g.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                prop_assert_eq!(bits(&a.genes), bits(&b.genes));
                 prop_assert_eq!(a.seed, b.seed);
                 prop_assert_eq!(a.episode_s.to_bits(), b.episode_s.to_bits());
                 prop_assert_eq!(a.quiet, b.quiet);

@@ -85,6 +85,15 @@ pub enum WireError {
         /// The size of one record, bytes.
         record: usize,
     },
+    /// A job's record is cut short: the message ends inside it.
+    Truncated {
+        /// The job's index in the message.
+        job: usize,
+        /// Bytes its record needs (by its gene count).
+        need: usize,
+        /// Bytes left in the message.
+        left: usize,
+    },
     /// A job's flag byte has bits other than `mpi::FLAG_QUIET` and `mpi::FLAG_FALLS_ONLY`.
     Flag {
         /// The job's index in the message.
@@ -108,6 +117,12 @@ impl fmt::Display for WireError {
                 write!(
                     f,
                     "{len} bytes is not a whole number of {record}-byte records"
+                )
+            }
+            WireError::Truncated { job, need, left } => {
+                write!(
+                    f,
+                    "job {job}: the message ends {left} bytes into its {need}-byte record"
                 )
             }
             WireError::Flag { job, value } => {

@@ -23,11 +23,12 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use controller::{BIOLOID_19, GENOME_LEN, Genome, GenomeFile};
+use controller::{Genome, GenomeFile};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{Aggregate, Config, ConfigError};
 use crate::history::{Best, GenStats};
+pub use crate::job::genome_of;
 use crate::job::{EvalError, Evaluator, Job, Outcome, derive_seed};
 use crate::search::Search;
 use crate::select::{Candidate, Selection, candidates, keep_in_hall, keep_recent, select};
@@ -381,7 +382,7 @@ impl Run {
                 // Common seeds come from an index no genome has.
                 let index = if common { COMMON_SEEDS } else { i as u64 };
                 (0..k).map(move |e| Job {
-                    genes: *genes,
+                    genes: genes.clone(),
                     seed: derive_seed(seed, gen_no, index, e as u64),
                     episode_s,
                     quiet,
@@ -438,7 +439,7 @@ impl Run {
             .as_ref()
             .is_none_or(|b| fitness[bi] > b.fitness);
         let gen_best = Best {
-            genes: genomes[bi].to_vec(),
+            genes: genomes[bi].clone(),
             fitness: fitness[bi],
             speed_mps: speed[bi],
             generation: gen_no,
@@ -526,12 +527,6 @@ impl Run {
         }
         Ok(())
     }
-}
-
-/// The genes as a Bioloid genome (native backend, 10 Hz); `None` if they are invalid.
-pub fn genome_of(genes: &[f32]) -> Option<Genome> {
-    let arr: [f32; GENOME_LEN] = genes.try_into().ok()?;
-    Genome::for_layout(arr, &BIOLOID_19).ok()
 }
 
 /// `log.csv` for a history.

@@ -41,23 +41,32 @@ pub fn initial_mean(problem: ProblemKind) -> Vec<f64> {
 
 /// A point of the search space as the f32 genes that are evaluated and stored: clamped to
 /// ±GENE_BOUND, non-finite values as 0.
-fn to_genes(x: &[f64]) -> [f32; GENOME_LEN] {
-    let mut genes = [0.0f32; GENOME_LEN];
-    for (g, v) in genes.iter_mut().zip(x) {
-        let v = if v.is_finite() { *v } else { 0.0 };
-        *g = v.clamp(-f64::from(GENE_BOUND), f64::from(GENE_BOUND)) as f32;
-    }
-    genes
+fn to_genes(x: &[f64]) -> Vec<f32> {
+    x.iter()
+        .map(|v| {
+            let v = if v.is_finite() { *v } else { 0.0 };
+            v.clamp(-f64::from(GENE_BOUND), f64::from(GENE_BOUND)) as f32
+        })
+        .collect()
+}
+
+/// The search's starting point for `config`: `search.start` or the problem's start
+/// ([`initial_mean`]); with `search.feedback`, the coupling weights follow, zero (the
+/// open-loop gait) unless the start has them.
+pub fn start_of(config: &Config) -> Vec<f64> {
+    let mut mean0 = config
+        .search
+        .start
+        .clone()
+        .unwrap_or_else(|| initial_mean(config.search.problem));
+    mean0.resize(config.search.genes(), 0.0);
+    mean0
 }
 
 impl Search {
     /// The search a configuration describes, at generation 0.
     pub fn new(config: &Config) -> Search {
-        let mean0 = config
-            .search
-            .start
-            .clone()
-            .unwrap_or_else(|| initial_mean(config.search.problem));
+        let mean0 = start_of(config);
         let n = config.search.population;
         match config.search.strategy {
             StrategyKind::Cmaes => {
@@ -66,8 +75,12 @@ impl Search {
                 } else {
                     1.0
                 };
-                let scale0 = (0..GENOME_LEN)
-                    .map(|k| if k < 4 { osc } else { 1.0 })
+                let scale0 = (0..mean0.len())
+                    .map(|k| match k {
+                        0..4 => osc,
+                        k if k < GENOME_LEN => 1.0,
+                        _ => config.cmaes.feedback_scale,
+                    })
                     .collect();
                 Search::Cmaes(Box::new(Cmaes::new(CmaesSettings {
                     mean0,
@@ -88,12 +101,14 @@ impl Search {
                 let initial = (0..n)
                     .map(|_| {
                         let g = Genome::paper_initial(&mut rng);
-                        let jitter = g.genes().iter().zip(standing.genes());
-                        mean0
+                        // The coupling weights, if any, start at the mean itself.
+                        let jitter = g
+                            .genes()
                             .iter()
-                            .zip(jitter)
-                            .map(|(m, (a, b))| m + f64::from(*a - *b))
-                            .collect()
+                            .zip(standing.genes())
+                            .map(|(a, b)| f64::from(*a - *b))
+                            .chain(std::iter::repeat(0.0));
+                        mean0.iter().zip(jitter).map(|(m, d)| m + d).collect()
                     })
                     .collect();
                 Search::Ga(Ga::new(config.ga.clone(), initial))
@@ -103,7 +118,7 @@ impl Search {
 
     /// The genomes to evaluate in `generation`, clamped to ±GENE_BOUND and rounded to the
     /// f32 genes that are actually evaluated and stored.
-    pub fn ask(&mut self, run_seed: u64, generation: u64) -> Vec<[f32; GENOME_LEN]> {
+    pub fn ask(&mut self, run_seed: u64, generation: u64) -> Vec<Vec<f32>> {
         let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(run_seed, generation, 0, STREAM_ASK));
         let xs = match self {
             Search::Cmaes(c) => c.ask(&mut rng),
@@ -114,7 +129,7 @@ impl Search {
 
     /// The centre of the search distribution as genes (CMA-ES's mean), if the strategy
     /// has one.
-    pub fn mean_genes(&self) -> Option<[f32; GENOME_LEN]> {
+    pub fn mean_genes(&self) -> Option<Vec<f32>> {
         match self {
             Search::Cmaes(c) => Some(to_genes(c.mean())),
             Search::Ga(_) => None,

@@ -19,7 +19,6 @@ use crate::config::SelectConfig;
 use crate::history::Best;
 use crate::job::{EvalError, Evaluator, Job, Outcome, derive_seed};
 use crate::walk::straightness;
-use controller::GENOME_LEN;
 
 /// The stream tag of the selection seeds (validation uses `u64::MAX`).
 const STREAM_SELECT: u64 = u64::MAX - 2;
@@ -131,8 +130,8 @@ pub fn keep_recent(list: &mut Vec<Best>, candidate: &Best, cap: usize) {
 pub struct Candidate {
     /// See [`Finalist::source`].
     pub source: String,
-    /// Its genes.
-    pub genes: [f32; GENOME_LEN],
+    /// Its genes ([`crate::job::Job::genes`]).
+    pub genes: Vec<f32>,
     /// See [`Finalist::run_fitness`].
     pub run_fitness: Option<f64>,
     /// See [`Finalist::generation`].
@@ -143,23 +142,21 @@ pub struct Candidate {
 /// (newest first), then the extra ones (CMA-ES's mean); each genome once.
 pub fn candidates(hall: &[Best], recent: &[Best], extra: Vec<Candidate>) -> Vec<Candidate> {
     let mut out: Vec<Candidate> = Vec::new();
-    let from_best = |source: String, b: &Best| -> Option<Candidate> {
-        Some(Candidate {
-            source,
-            genes: b.genes.as_slice().try_into().ok()?,
-            run_fitness: Some(b.fitness),
-            generation: b.generation,
-        })
+    let from_best = |source: String, b: &Best| Candidate {
+        source,
+        genes: b.genes.clone(),
+        run_fitness: Some(b.fitness),
+        generation: b.generation,
     };
     let listed = hall
         .iter()
         .enumerate()
-        .filter_map(|(i, b)| from_best(format!("best {}", i + 1), b))
+        .map(|(i, b)| from_best(format!("best {}", i + 1), b))
         .chain(
             recent
                 .iter()
                 .rev()
-                .filter_map(|b| from_best(format!("generation {}", b.generation), b)),
+                .map(|b| from_best(format!("generation {}", b.generation), b)),
         )
         .chain(extra);
     for c in listed {
@@ -190,7 +187,7 @@ pub fn select(
         .iter()
         .flat_map(|c| {
             seeds.iter().map(|&seed| Job {
-                genes: c.genes,
+                genes: c.genes.clone(),
                 seed,
                 episode_s: cfg.seconds,
                 quiet: false,
@@ -222,7 +219,7 @@ pub fn select(
                 min_survived_s: o.iter().map(|x| x.survived_s).fold(f64::INFINITY, f64::min),
                 falls: cfg.falls_only.then(|| o.iter().filter(|x| x.fell).count()),
                 source: c.source,
-                genes: c.genes.to_vec(),
+                genes: c.genes,
                 run_fitness: c.run_fitness,
                 generation: c.generation,
                 outcomes: o.to_vec(),
@@ -250,6 +247,7 @@ pub fn select(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use controller::GENOME_LEN;
 
     fn best(tag: f32, fitness: f64, generation: u64) -> Best {
         Best {
@@ -294,7 +292,7 @@ mod tests {
         let recent = vec![best(2.0, 2.0, 9), best(3.0, 1.0, 10)];
         let extra = vec![Candidate {
             source: "cmaes mean".into(),
-            genes: [1.0; GENOME_LEN],
+            genes: vec![1.0; GENOME_LEN],
             run_fitness: None,
             generation: 10,
         }];

@@ -1,10 +1,9 @@
 //! The walking problem: one sim-harness episode per job.
 
-use controller::{BIOLOID_19, Genome};
 use sim_harness::{AbortReason, AbortThresholds, EpisodeConfig, Metrics, NoiseLevel, run_episode};
 
 use crate::config::Robot;
-use crate::job::{EvalError, Job, Outcome};
+use crate::job::{EvalError, Job, Outcome, genome_of};
 
 /// The episode configuration evolve uses: sim-harness's defaults (full servo model) with
 /// the given noise, robot and duration.
@@ -54,9 +53,9 @@ pub fn episode(
     robot: Robot,
     push_scale: f64,
 ) -> Result<Outcome, EvalError> {
-    let genome = match Genome::for_layout(job.genes, &BIOLOID_19) {
-        Ok(g) => g,
-        Err(_) => {
+    let genome = match genome_of(&job.genes) {
+        Some(g) => g,
+        None => {
             return Ok(Outcome {
                 fitness: f64::NEG_INFINITY,
                 distance_m: 0.0,
@@ -129,6 +128,7 @@ pub fn speed_capped(f: f64, o: &Outcome, cap_mps: f64) -> f64 {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use controller::Genome;
 
     /// Metrics of an episode that stopped for `aborted` after `survived_s`.
     pub(crate) fn metrics(aborted: Option<AbortReason>, survived_s: f64) -> Metrics {
@@ -163,7 +163,7 @@ pub(crate) mod tests {
     fn walker_job(episode_s: f64) -> (Genome, Job) {
         let genome = Genome::from_json(include_str!("../examples/walker.json")).unwrap();
         let job = Job {
-            genes: *genome.genes(),
+            genes: genome.genes().to_vec(),
             seed: 7,
             episode_s,
             quiet: false,
@@ -238,12 +238,18 @@ pub(crate) mod tests {
         assert_eq!(drawn, robot.randomize.apply(&nominal, job.seed));
         assert_ne!(drawn.sim.supply_v, nominal.sim.supply_v);
         assert_eq!(drawn, job_config(&job, NoiseLevel::Paper, robot, 1.0));
-        let other = Job { seed: 8, ..job };
+        let other = Job {
+            seed: 8,
+            ..job.clone()
+        };
         assert_ne!(
             job_config(&other, NoiseLevel::Paper, robot, 1.0).sim,
             drawn.sim
         );
-        let quiet = Job { quiet: true, ..job };
+        let quiet = Job {
+            quiet: true,
+            ..job.clone()
+        };
         assert_eq!(
             job_config(&quiet, NoiseLevel::Paper, robot, 1.0),
             job_config(&quiet, NoiseLevel::Paper, Robot::default(), 1.0)
@@ -269,7 +275,7 @@ pub(crate) mod tests {
     #[test]
     fn a_falls_only_job_keeps_the_fall_limits_and_drops_the_path_limits() {
         let job = Job {
-            genes: [0.0; controller::GENOME_LEN],
+            genes: vec![0.0; controller::GENOME_LEN],
             seed: 3,
             episode_s: 120.0,
             quiet: false,
@@ -303,7 +309,7 @@ pub(crate) mod tests {
     #[test]
     fn push_scale_scales_the_pushes_force_and_nothing_else() {
         let job = Job {
-            genes: [0.0; controller::GENOME_LEN],
+            genes: vec![0.0; controller::GENOME_LEN],
             seed: 3,
             episode_s: 50.0,
             quiet: false,

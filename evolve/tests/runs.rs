@@ -767,3 +767,118 @@ fn from_a_genome_starts_there_and_a_bad_file_is_refused() {
     );
     assert!(!runs.join("bad").exists());
 }
+
+#[test]
+fn a_closed_loop_run_evolves_the_coupling_around_the_open_loop_gait() {
+    let walker = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+    let mut config = tiny_walk(StrategyKind::Cmaes);
+    config.search.feedback = true;
+    config.search.start = Some(walker.genes().iter().map(|v| f64::from(*v)).collect());
+    config.cmaes.sigma0 = 0.005;
+    config.run.generations = 2;
+    config.validate.enabled = false;
+    let tmp = tempfile::tempdir().unwrap();
+    run_to_end(&tmp.path().join("t1"), config.clone(), 1);
+    run_to_end(&tmp.path().join("t2"), config.clone(), 2);
+    let a = reproducible(&tmp.path().join("t1"));
+    assert_eq!(a, reproducible(&tmp.path().join("t2")), "1 vs 2 threads");
+    let best = a.best.as_ref().or(a.hall.first()).unwrap();
+    assert_eq!(best.genes.len(), evolve::job::CLOSED_LOOP_LEN);
+
+    // best.bin is a closed-loop genome (format version 2) near the walker.
+    let bytes = std::fs::read(tmp.path().join("t1/best.bin")).unwrap();
+    let g = controller::GenomeFile::parse(&bytes).unwrap();
+    assert!(g.is_closed_loop());
+    assert_eq!(u16::from_le_bytes([bytes[4], bytes[5]]), 2);
+    for (x, w) in g.genes().iter().zip(walker.genes()) {
+        assert!((x - w).abs() < 0.1, "{x} vs {w}");
+    }
+
+    // The coupling matters: the same episode without it walks differently.
+    let job = |genes: Vec<f32>| Job {
+        genes,
+        seed: 3,
+        episode_s: 3.0,
+        quiet: false,
+        falls_only: false,
+    };
+    let ev = LocalEvaluator::new(Problem::from_config(&config), 1).unwrap();
+    let closed = evolve::job::genes_of(&g, true);
+    let open = evolve::job::genes_of(&g, false);
+    let o = ev.evaluate(&[job(closed), job(open)]).unwrap();
+    assert_ne!(o[0].fitness, o[1].fitness, "{o:?}");
+
+    // Without search.feedback a 114-gene start is refused, naming the key.
+    let mut open_only = config.clone();
+    open_only.search.feedback = false;
+    open_only.search.start = Some(vec![0.0; evolve::job::CLOSED_LOOP_LEN]);
+    let e = open_only.validate().unwrap_err().to_string();
+    assert!(e.contains("search.start") && e.contains("114"), "{e}");
+}
+
+#[test]
+fn feedback_from_an_open_loop_genome_starts_at_zero_coupling() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut config = tiny_walk(StrategyKind::Cmaes);
+    config.run.generations = 1;
+    config.select.finalists = 0;
+    let cfg_path = tmp.path().join("tiny.toml");
+    std::fs::write(&cfg_path, config.to_toml()).unwrap();
+    let runs = tmp.path().join("runs");
+    let walker = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/walker.json");
+    let run = |name: &str, from: &Path, feedback: bool| {
+        let mut cmd = evolve_bin();
+        cmd.args(["--quiet", "--no-validate", "--name", name, "--from"])
+            .arg(from)
+            .arg("--config")
+            .arg(&cfg_path)
+            .arg("--runs-dir")
+            .arg(&runs);
+        if feedback {
+            cmd.arg("--feedback");
+        }
+        cmd.output().unwrap()
+    };
+    let out = run("fb", Path::new(walker), true);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let saved =
+        Config::from_toml(&std::fs::read_to_string(runs.join("fb/config.toml")).unwrap()).unwrap();
+    assert!(saved.search.feedback);
+    let start = saved.search.start.unwrap();
+    assert_eq!(start.len(), evolve::job::CLOSED_LOOP_LEN);
+    assert!(start[34..].iter().all(|w| *w == 0.0));
+
+    // A closed-loop genome without --feedback is refused and makes no run directory.
+    let best = runs.join("fb/best.bin");
+    let bytes = std::fs::read(&best).unwrap();
+    assert!(
+        controller::GenomeFile::parse(&bytes)
+            .unwrap()
+            .is_closed_loop()
+    );
+    let out = run("open", &best, false);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--feedback"), "{err}");
+    assert!(!runs.join("open").exists());
+    // With it, the run starts from all 114 genes.
+    let out = run("again", &best, true);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let saved =
+        Config::from_toml(&std::fs::read_to_string(runs.join("again/config.toml")).unwrap())
+            .unwrap();
+    let g = controller::GenomeFile::parse(&bytes).unwrap();
+    let want: Vec<f64> = evolve::job::genes_of(&g, true)
+        .iter()
+        .map(|v| f64::from(*v))
+        .collect();
+    assert_eq!(saved.search.start.as_deref(), Some(&want[..]));
+}

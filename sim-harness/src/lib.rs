@@ -19,6 +19,7 @@ pub mod rig;
 pub mod sensing;
 pub mod serve;
 pub mod servo;
+pub mod steer;
 pub mod transfer;
 pub mod view;
 pub mod world;

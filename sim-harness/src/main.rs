@@ -9,6 +9,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use controller::Genome;
 use rand_core::SeedableRng;
+mod cmd_steer;
 mod cmd_transfer;
 
 use sim_harness::{
@@ -96,6 +97,17 @@ enum Command {
     /// judged row missed its target.
     #[command(verbatim_doc_comment)]
     Transfer(cmd_transfer::TransferArgs),
+    /// The steering test of a closed-loop genome: the heading setpoint steps at --at, and
+    /// the robot must turn and hold the new heading within --tolerance-deg from
+    /// --at + --turn-s to the end, without a fall. The path's limits are off.
+    ///
+    /// Prints each seed's figures and a summary; --png draws the tracks seen from above.
+    /// Exit code 1 when a seed failed.
+    ///
+    /// Example:
+    ///   sim-harness steer --genome walker-feedback.json --seeds 20 --png steer.png
+    #[command(verbatim_doc_comment)]
+    Steer(cmd_steer::SteerArgs),
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -121,7 +133,8 @@ impl From<Noise> for NoiseLevel {
 #[derive(Args, Debug, Clone)]
 #[group(required = true, multiple = false)]
 struct GenomeSource {
-    /// Genome file, binary (156 bytes, `SO2G`) or JSON (`so2-genome`).
+    /// Genome file, binary (`SO2G`: 156 bytes open loop, 476 closed loop) or JSON
+    /// (`so2-genome`).
     #[arg(long, value_name = "FILE")]
     genome: Option<PathBuf>,
     /// The all-zero standing genome instead of a file.
@@ -417,6 +430,7 @@ fn main() -> ExitCode {
         Command::Bench(a) => cmd_bench(a),
         Command::Serve(a) => cmd_serve(a),
         Command::Transfer(a) => cmd_transfer::cmd_transfer(a),
+        Command::Steer(a) => cmd_steer::cmd_steer(a),
     };
     match r {
         Ok(code) => code,

@@ -1,0 +1,349 @@
+//! The steering test of a closed-loop genome: the heading setpoint steps by `turn_deg` at
+//! `at_s` into the run, and the robot must turn and then hold the new heading within
+//! `tolerance_deg` for the rest of the episode, without falling.
+//!
+//! The setpoint reaches the controller as `Sensors::heading_setpoint_cdeg` through the
+//! episode's heading schedule ([`EpisodeConfig::heading_schedule_deg`]), exactly as
+//! `play --heading-deg` and the stdin `h D` command send it on the robot. The path's limits
+//! are lifted (they are drawn for the straight walk), so only a fall ends an episode. The
+//! robot is given `turn_s` to turn; from `at_s + turn_s` to the end its torso heading
+//! (the yaw of the torso's x axis, [`Metrics::heading_rad`]) is compared with the new
+//! setpoint at every sample.
+//!
+//! Deterministic: each seed's episode is a function of the genome, the configuration and
+//! the seed; the seeds run in parallel on the current rayon pool and are collected in
+//! order.
+
+use std::path::Path;
+
+use controller::Genome;
+use plotters::prelude::*;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::episode::{Episode, EpisodeConfig, SimError};
+use crate::model::RobotModel;
+
+/// What the test asks.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SteerTest {
+    /// Run time of the setpoint step, s.
+    pub at_s: f64,
+    /// The new setpoint, degrees counterclockwise seen from above (the old one is 0).
+    pub turn_deg: f32,
+    /// Time allowed for the turn, s: the heading is judged from `at_s + turn_s` on.
+    pub turn_s: f64,
+    /// Largest allowed |heading − setpoint| while judged, degrees.
+    pub tolerance_deg: f32,
+    /// Time between two samples of the track, s.
+    pub sample_s: f64,
+}
+
+impl Default for SteerTest {
+    /// The closed-loop issue's test: 45° at 30 s, held within 10°; 15 s to turn.
+    fn default() -> Self {
+        SteerTest {
+            at_s: 30.0,
+            turn_deg: 45.0,
+            turn_s: 15.0,
+            tolerance_deg: 10.0,
+            sample_s: 0.5,
+        }
+    }
+}
+
+/// One sample of a seed's track.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrackPoint {
+    /// Run time, s.
+    pub t_s: f64,
+    /// Torso position on the floor, m (x forward at the start, y left).
+    pub x_m: f32,
+    /// See `x_m`.
+    pub y_m: f32,
+    /// Torso heading, degrees.
+    pub heading_deg: f32,
+}
+
+/// One seed's episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SteerRun {
+    /// The noise seed.
+    pub seed: u64,
+    /// It fell (or the simulation went unstable) before the end.
+    pub fell: bool,
+    /// Run time survived, s.
+    pub survived_s: f64,
+    /// Largest |heading| before the step, degrees.
+    pub max_error_before_deg: f32,
+    /// Largest |heading − setpoint| while judged, degrees (NaN if it fell before).
+    pub max_error_after_deg: f32,
+    /// Mean heading while judged, degrees.
+    pub mean_heading_after_deg: f32,
+    /// No fall, and the heading within the tolerance all the while it was judged.
+    pub passed: bool,
+    /// The track, one point per `sample_s`.
+    pub track: Vec<TrackPoint>,
+}
+
+/// The test over many seeds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SteerReport {
+    /// The test.
+    pub test: SteerTest,
+    /// Episode length, s.
+    pub seconds: f64,
+    /// The SHA-256 of the genome's binary file.
+    pub genome_sha256: String,
+    /// Seeds that passed.
+    pub passed: usize,
+    /// Every seed's episode, in seed order.
+    pub runs: Vec<SteerRun>,
+}
+
+/// The configuration of a steering episode: `nominal` with the setpoint step and without
+/// the path's limits.
+pub fn steer_config(nominal: &EpisodeConfig, test: &SteerTest) -> EpisodeConfig {
+    let mut cfg = nominal.clone();
+    cfg.heading_schedule_deg = vec![(test.at_s, test.turn_deg)];
+    cfg.abort.max_lateral_m = f32::INFINITY;
+    cfg.abort.max_heading_rad = f32::INFINITY;
+    cfg
+}
+
+/// `a − b` wrapped into (−180°, 180°].
+fn angle_diff_deg(a: f32, b: f32) -> f32 {
+    let d = (a - b).rem_euclid(360.0);
+    if d > 180.0 { d - 360.0 } else { d }
+}
+
+/// Runs one seed.
+pub fn run_one(
+    genome: &Genome,
+    cfg: &EpisodeConfig,
+    test: &SteerTest,
+    seed: u64,
+) -> Result<SteerRun, SimError> {
+    let mut ep = Episode::new(genome, cfg, seed)?;
+    let torso = RobotModel::bioloid().root_link();
+    let mut track = Vec::new();
+    let mut next_sample = 0.0;
+    let (mut before, mut after, mut sum, mut n) = (0.0f32, 0.0f32, 0.0f64, 0u32);
+    while !ep.is_done() {
+        ep.step();
+        let m = ep.metrics();
+        // Before the run starts the survived time stays at 0: sample from its first step.
+        if m.survived_s <= 0.0 || m.survived_s + 1e-9 < next_sample {
+            continue;
+        }
+        next_sample += test.sample_s;
+        let (p, _) = ep.world().link_pose(torso);
+        let heading = m.heading_rad.to_degrees() as f32;
+        track.push(TrackPoint {
+            t_s: m.survived_s,
+            x_m: p[0],
+            y_m: p[1],
+            heading_deg: heading,
+        });
+        if m.survived_s < test.at_s {
+            before = before.max(heading.abs());
+        } else if m.survived_s >= test.at_s + test.turn_s {
+            after = after.max(angle_diff_deg(heading, test.turn_deg).abs());
+            sum += f64::from(heading);
+            n += 1;
+        }
+    }
+    let m = ep.metrics();
+    let fell = m.aborted.is_some();
+    let judged = n > 0;
+    Ok(SteerRun {
+        seed,
+        fell,
+        survived_s: m.survived_s,
+        max_error_before_deg: before,
+        max_error_after_deg: if judged { after } else { f32::NAN },
+        mean_heading_after_deg: if judged {
+            (sum / f64::from(n)) as f32
+        } else {
+            f32::NAN
+        },
+        passed: !fell && judged && after <= test.tolerance_deg,
+        track,
+    })
+}
+
+/// Runs the test on every seed of `seeds`, in parallel on the current rayon pool.
+pub fn run_steer(
+    genome: &Genome,
+    nominal: &EpisodeConfig,
+    test: &SteerTest,
+    seeds: &[u64],
+) -> Result<SteerReport, SimError> {
+    let cfg = steer_config(nominal, test);
+    let runs = seeds
+        .par_iter()
+        .map(|&s| run_one(genome, &cfg, test, s))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(SteerReport {
+        test: *test,
+        seconds: nominal.duration_s,
+        genome_sha256: genome.sha256_hex(),
+        passed: runs.iter().filter(|r| r.passed).count(),
+        runs,
+    })
+}
+
+impl SteerReport {
+    /// One line: the seeds that passed and the figures behind it.
+    pub fn summary(&self) -> String {
+        let fell = self.runs.iter().filter(|r| r.fell).count();
+        let worst = self
+            .runs
+            .iter()
+            .filter(|r| !r.fell)
+            .map(|r| r.max_error_after_deg)
+            .fold(0.0f32, f32::max);
+        format!(
+            "steering {}° at {} s, held within {}° from {} s: {}/{} seeds passed ({} fell; \
+             largest error of those standing {:.1}°)",
+            self.test.turn_deg,
+            self.test.at_s,
+            self.test.tolerance_deg,
+            self.test.at_s + self.test.turn_s,
+            self.passed,
+            self.runs.len(),
+            fell,
+            worst
+        )
+    }
+
+    /// Draws the tracks seen from above: green the seeds that passed, red the others, a
+    /// dot where the setpoint stepped, and the two headings as dashed rays from the start.
+    pub fn draw_png(&self, path: &Path, title: &str) -> Result<(), String> {
+        crate::filmstrip::register_font();
+        let pts = self.runs.iter().flat_map(|r| r.track.iter());
+        let (mut x0, mut x1, mut y0, mut y1) = (-0.2f32, 0.5f32, -0.5f32, 0.5f32);
+        for p in pts {
+            x0 = x0.min(p.x_m);
+            x1 = x1.max(p.x_m);
+            y0 = y0.min(p.y_m);
+            y1 = y1.max(p.y_m);
+        }
+        // Equal scales on both axes.
+        let span = (x1 - x0).max(y1 - y0) * 1.08;
+        let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+        let (x0, x1, y0, y1) = (
+            cx - span / 2.0,
+            cx + span / 2.0,
+            cy - span / 2.0,
+            cy + span / 2.0,
+        );
+        let root = BitMapBackend::new(path, (820, 860)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("x, m (the walking direction at the start)")
+            .y_desc("y, m (left)")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let ray = |deg: f32| {
+            let r = span;
+            let (s, c) = deg.to_radians().sin_cos();
+            vec![(0.0, 0.0), (r * c, r * s)]
+        };
+        for deg in [0.0, self.test.turn_deg] {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    ray(deg),
+                    6,
+                    4,
+                    ShapeStyle::from(&BLACK.mix(0.4)).stroke_width(1),
+                ))
+                .map_err(|e| e.to_string())?;
+        }
+        for r in &self.runs {
+            let color = if r.passed {
+                RGBColor(40, 150, 60)
+            } else {
+                RGBColor(200, 50, 40)
+            };
+            chart
+                .draw_series(LineSeries::new(
+                    r.track.iter().map(|p| (p.x_m, p.y_m)),
+                    ShapeStyle::from(&color.mix(0.8)).stroke_width(2),
+                ))
+                .map_err(|e| e.to_string())?;
+            if let Some(p) = r.track.iter().find(|p| p.t_s >= self.test.at_s) {
+                chart
+                    .draw_series(std::iter::once(Circle::new(
+                        (p.x_m, p.y_m),
+                        3,
+                        color.filled(),
+                    )))
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        root.draw(&Text::new(
+            self.summary(),
+            (14, 836),
+            ("sans-serif", 13).into_font().color(&BLACK),
+        ))
+        .map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::episode::NoiseLevel;
+
+    #[test]
+    fn angles_wrap() {
+        assert_eq!(angle_diff_deg(50.0, 45.0), 5.0);
+        assert_eq!(angle_diff_deg(-170.0, 170.0), 20.0);
+        assert_eq!(angle_diff_deg(170.0, -170.0), -20.0);
+    }
+
+    #[test]
+    fn the_step_and_the_lifted_limits_reach_the_episode() {
+        let nominal = EpisodeConfig::with_noise(NoiseLevel::Paper);
+        let cfg = steer_config(&nominal, &SteerTest::default());
+        assert_eq!(cfg.heading_schedule_deg, vec![(30.0, 45.0)]);
+        assert!(cfg.abort.max_lateral_m.is_infinite());
+        assert!(cfg.abort.max_heading_rad.is_infinite());
+        assert_eq!(cfg.abort.max_tilt_rad, nominal.abort.max_tilt_rad);
+    }
+
+    #[test]
+    fn an_open_loop_gait_ignores_the_setpoint_and_fails() {
+        // The committed open-loop walker cannot feel its heading: the step changes nothing
+        // and it fails the test, while the track and the figures are those of its walk.
+        let genome = Genome::from_json(include_str!("../../evolve/examples/walker.json")).unwrap();
+        let mut nominal = EpisodeConfig::with_noise(NoiseLevel::Paper);
+        nominal.duration_s = 6.0;
+        let test = SteerTest {
+            at_s: 2.0,
+            turn_s: 2.0,
+            ..SteerTest::default()
+        };
+        let r = run_steer(&genome, &nominal, &test, &[3]).unwrap();
+        let run = &r.runs[0];
+        assert!(!run.fell, "{run:?}");
+        assert!(!run.passed);
+        assert!(run.max_error_after_deg > 30.0, "{run:?}");
+        // A sample every 0.5 s of the 6 s, and it walks forward.
+        assert!((12..=13).contains(&run.track.len()), "{:?}", run.track);
+        let (first, last) = (run.track[0], *run.track.last().unwrap());
+        assert!(last.t_s > 5.4 && last.x_m > first.x_m + 0.1, "{run:?}");
+        assert_eq!(r.passed, 0);
+        assert_eq!(r, run_steer(&genome, &nominal, &test, &[3]).unwrap());
+    }
+}
