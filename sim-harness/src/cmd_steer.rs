@@ -68,7 +68,7 @@ pub(crate) fn cmd_steer(a: SteerArgs) -> Result<ExitCode> {
         ..SteerTest::default()
     };
     let ok = |v: f64| v.is_finite() && v >= 0.0;
-    if !ok(test.at_s) || !ok(test.turn_s) || !(a.seconds.is_finite() && a.seconds > 0.0) {
+    if !(ok(test.at_s) && ok(test.turn_s) && a.seconds.is_finite() && a.seconds > 0.0) {
         bail!("--at, --turn-s and --seconds must be finite and not negative");
     }
     if test.at_s + test.turn_s >= a.seconds {
@@ -79,8 +79,7 @@ pub(crate) fn cmd_steer(a: SteerArgs) -> Result<ExitCode> {
             a.seconds
         );
     }
-    if !(test.turn_deg.is_finite() && test.tolerance_deg.is_finite() && test.tolerance_deg > 0.0)
-    {
+    if !(test.turn_deg.is_finite() && test.tolerance_deg.is_finite() && test.tolerance_deg > 0.0) {
         bail!("--turn-deg and --tolerance-deg must be finite, the tolerance positive");
     }
     let mut nominal = nominal_config(a.seconds);
