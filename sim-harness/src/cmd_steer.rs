@@ -8,18 +8,14 @@ use clap::Args;
 use sim_harness::steer::{SteerTest, run_steer};
 use sim_harness::transfer::nominal_config;
 
-use super::{GenomeSource, Noise, write_atomic};
+use super::{GenomeSource, Noise, SeedRange, write_atomic};
 
 #[derive(Args, Debug)]
 pub(crate) struct SteerArgs {
     #[command(flatten)]
     genome: GenomeSource,
-    /// Seeds; every one runs the same test.
-    #[arg(long, value_name = "N", default_value_t = 20)]
-    seeds: u64,
-    /// First seed; seeds are FIRST..FIRST+N.
-    #[arg(long, value_name = "S", default_value_t = 0)]
-    first_seed: u64,
+    #[command(flatten)]
+    seeds: SeedRange,
     /// Seconds per episode.
     #[arg(long, value_name = "S", default_value_t = 120.0)]
     seconds: f64,
@@ -38,9 +34,6 @@ pub(crate) struct SteerArgs {
     /// Disturbances (with their sensor noise).
     #[arg(long, value_enum, default_value = "paper")]
     noise: Noise,
-    /// Worker threads (default: all cores); the result does not depend on it.
-    #[arg(long, value_name = "N")]
-    threads: Option<usize>,
     /// Write the report (every seed's figures and track) as JSON to this file.
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
@@ -51,9 +44,6 @@ pub(crate) struct SteerArgs {
 
 pub(crate) fn cmd_steer(a: SteerArgs) -> Result<ExitCode> {
     let genome = a.genome.load()?;
-    if a.seeds == 0 {
-        bail!("--seeds must be at least 1");
-    }
     if !genome.is_closed_loop() {
         eprintln!(
             "note: an open-loop genome does not read the heading setpoint; it will walk as \
@@ -84,10 +74,8 @@ pub(crate) fn cmd_steer(a: SteerArgs) -> Result<ExitCode> {
     }
     let mut nominal = nominal_config(a.seconds);
     nominal.noise = sim_harness::NoiseLevel::from(a.noise).config();
-    let seeds: Vec<u64> = (a.first_seed..a.first_seed.saturating_add(a.seeds)).collect();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(a.threads.unwrap_or(0))
-        .build()?;
+    let seeds = a.seeds.seeds()?;
+    let pool = a.seeds.pool()?;
     let report = pool.install(|| run_steer(&genome, &nominal, &test, &seeds))?;
     for r in &report.runs {
         println!(

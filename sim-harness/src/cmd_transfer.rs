@@ -3,34 +3,27 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Args;
 use sim_harness::transfer::{
     check_conditions, default_conditions, nominal_config, parse_conditions, run_matrix,
 };
 use sim_harness::{AbortThresholds, SimConfig};
 
-use super::{GenomeSource, Servo, episode_counter, push_scale, write_atomic};
+use super::{GenomeSource, SeedRange, Servo, episode_counter, push_scale, write_atomic};
 
 #[derive(Args, Debug)]
 pub(crate) struct TransferArgs {
     #[command(flatten)]
     genome: GenomeSource,
-    /// Seeds per row; every row runs the same ones.
-    #[arg(long, value_name = "N", default_value_t = 20)]
-    seeds: u64,
-    /// First seed; seeds are FIRST..FIRST+N.
-    #[arg(long, value_name = "S", default_value_t = 0)]
-    first_seed: u64,
+    #[command(flatten)]
+    seeds: SeedRange,
     /// Seconds per episode; the paper's criterion is 120.
     #[arg(long, value_name = "S", default_value_t = 120.0)]
     seconds: f64,
     /// Time to adopt the starting pose before the run, s.
     #[arg(long, value_name = "S", default_value_t = 1.0)]
     settle: f64,
-    /// Worker threads (default: all cores); the matrix does not depend on it.
-    #[arg(long, value_name = "N")]
-    threads: Option<usize>,
     /// The rows: a TOML file of `[[condition]]` tables, nominal first (default: the
     /// README's 16 rows, and "other engine (MuJoCo)" in a build with the feature `mujoco`).
     #[arg(long, value_name = "FILE")]
@@ -65,9 +58,6 @@ pub(crate) struct TransferArgs {
 
 pub(crate) fn cmd_transfer(a: TransferArgs) -> Result<ExitCode> {
     let genome = a.genome.load()?;
-    if a.seeds == 0 {
-        bail!("--seeds must be at least 1");
-    }
     let conditions = match &a.conditions {
         None => default_conditions(),
         Some(p) => {
@@ -83,10 +73,8 @@ pub(crate) fn cmd_transfer(a: TransferArgs) -> Result<ExitCode> {
     nominal.sim.servo = a.servo.into();
     nominal.noise = nominal.noise.with_push_scale(a.push_scale);
     check_conditions(&conditions, &nominal, &genome)?;
-    let seeds: Vec<u64> = (a.first_seed..a.first_seed.saturating_add(a.seeds)).collect();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(a.threads.unwrap_or(0))
-        .build()?;
+    let seeds = a.seeds.seeds()?;
+    let pool = a.seeds.pool()?;
     let tick = episode_counter(conditions.len() * seeds.len(), a.json);
     let matrix = pool.install(|| {
         run_matrix(
@@ -132,8 +120,8 @@ pub(crate) fn cmd_transfer(a: TransferArgs) -> Result<ExitCode> {
             } else {
                 "a judged row missed its target"
             },
-            a.first_seed,
-            a.first_seed + (a.seeds - 1),
+            a.seeds.first_seed,
+            a.seeds.first_seed + (a.seeds.seeds - 1),
             a.seconds
         );
     }

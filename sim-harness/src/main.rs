@@ -445,6 +445,38 @@ fn main() -> ExitCode {
 /// never leaves a half-written file.
 /// A progress callback for parallel episodes: counts them and prints `n/total episodes`
 /// on stderr, unless `quiet` (JSON output).
+/// The seeds and threads of a command that runs many seeds in parallel (`transfer`,
+/// `steer`).
+#[derive(Args, Debug)]
+pub(crate) struct SeedRange {
+    /// Seeds; every row (or test) runs the same ones.
+    #[arg(long, value_name = "N", default_value_t = 20)]
+    pub(crate) seeds: u64,
+    /// First seed; seeds are FIRST..FIRST+N.
+    #[arg(long, value_name = "S", default_value_t = 0)]
+    pub(crate) first_seed: u64,
+    /// Worker threads (default: all cores); the result does not depend on it.
+    #[arg(long, value_name = "N")]
+    pub(crate) threads: Option<usize>,
+}
+
+impl SeedRange {
+    /// The seeds, refused when there are none.
+    pub(crate) fn seeds(&self) -> Result<Vec<u64>> {
+        if self.seeds == 0 {
+            anyhow::bail!("--seeds must be at least 1");
+        }
+        Ok((self.first_seed..self.first_seed.saturating_add(self.seeds)).collect())
+    }
+
+    /// A rayon pool of `--threads` workers.
+    pub(crate) fn pool(&self) -> Result<rayon::ThreadPool> {
+        Ok(rayon::ThreadPoolBuilder::new()
+            .num_threads(self.threads.unwrap_or(0))
+            .build()?)
+    }
+}
+
 pub(crate) fn episode_counter(total: usize, quiet: bool) -> impl Fn() + Sync {
     let done = std::sync::atomic::AtomicUsize::new(0);
     move || {

@@ -8,8 +8,9 @@
 use controller::{BIOLOID_19, BioloidController, GenomeFile};
 use core::fmt::Write;
 use cortex_m_rt::entry;
-use cortex_m_semihosting::{debug, hio};
+use cortex_m_semihosting::hio;
 use panic_semihosting as _;
+use qemu_trace::exit;
 
 /// The genome, flashed unchanged: the binary form of `controller/tests/golden/genome.json`.
 static GENOME: &[u8] = include_bytes!("../../../controller/tests/golden/genome.bin");
@@ -46,16 +47,6 @@ fn main() -> ! {
     }
     let _ = writeln!(out, "END");
     exit(true)
-}
-
-fn exit(ok: bool) -> ! {
-    debug::exit(if ok {
-        debug::EXIT_SUCCESS
-    } else {
-        debug::EXIT_FAILURE
-    });
-    #[allow(clippy::empty_loop)]
-    loop {}
 }
 
 /// A fixed 512-byte line buffer: 31 words × 9 characters fit with room to spare.

@@ -25,8 +25,9 @@ use controller::{BIOLOID_19, BioloidController, Feedback, GenomeFile, Sensors};
 use core::fmt::Write;
 use cortex_m::peripheral::{SYST, syst::SystClkSource};
 use cortex_m_rt::entry;
-use cortex_m_semihosting::{debug, hio};
+use cortex_m_semihosting::hio;
 use panic_semihosting as _;
+use qemu_trace::exit;
 
 static GENOME: &[u8] = include_bytes!("../../../../controller/tests/golden/genome.bin");
 
@@ -109,14 +110,4 @@ fn main() -> ! {
         );
     }
     exit(true)
-}
-
-fn exit(ok: bool) -> ! {
-    debug::exit(if ok {
-        debug::EXIT_SUCCESS
-    } else {
-        debug::EXIT_FAILURE
-    });
-    #[allow(clippy::empty_loop)]
-    loop {}
 }
