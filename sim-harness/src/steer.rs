@@ -238,10 +238,18 @@ impl SteerReport {
             cy - span / 2.0,
             cy + span / 2.0,
         );
-        let root = BitMapBackend::new(path, (820, 860)).into_drawing_area();
+        let root = BitMapBackend::new(path, (820, 880)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
+        let (head, body) = root.split_vertically(56);
+        for (text, y, px) in [(title.to_string(), 8, 18), (self.summary(), 34, 13)] {
+            head.draw(&Text::new(
+                text,
+                (14, y),
+                ("sans-serif", px).into_font().color(&BLACK),
+            ))
+            .map_err(|e| e.to_string())?;
+        }
+        let mut chart = ChartBuilder::on(&body)
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(50)
@@ -249,6 +257,7 @@ impl SteerReport {
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
+            .light_line_style(WHITE)
             .x_desc("x, m (the walking direction at the start)")
             .y_desc("y, m (left)")
             .draw()
@@ -290,12 +299,6 @@ impl SteerReport {
                     .map_err(|e| e.to_string())?;
             }
         }
-        root.draw(&Text::new(
-            self.summary(),
-            (14, 836),
-            ("sans-serif", 13).into_font().color(&BLACK),
-        ))
-        .map_err(|e| e.to_string())?;
         root.present().map_err(|e| e.to_string())
     }
 }
