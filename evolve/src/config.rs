@@ -241,6 +241,12 @@ pub struct FitnessConfig {
     /// "120 s without a fall at ≥ v". Noise-free generations are not capped: they find
     /// the gait.
     pub speed_cap_mps: f64,
+    /// Steering (a closed-loop search): every noisy episode of the search and the final
+    /// choice steps its heading setpoint by ± this many degrees (the sign from the
+    /// episode's seed) at a third of its length, ends at a fall only, and scores its
+    /// progress along the setpoint; its heading for `heading_weight` is taken against the
+    /// setpoint. 0: off, the setpoint stays 0. Needs `search.feedback`.
+    pub heading_step_deg: f64,
     /// The servo model of every episode: `"ax12"` (the AX-12 model) or `"ideal"` (no
     /// backlash, no torque-speed limit, stiff position control: close to the paper's ODE
     /// model; `backlash_deg` is then ignored). The validation and the transfer matrix use it
@@ -429,6 +435,7 @@ impl Default for FitnessConfig {
             fall_weight: 0.0,
             push_scale: 1.0,
             speed_cap_mps: 0.0,
+            heading_step_deg: 0.0,
             servo: sim_harness::ServoModel::Ax12,
             engine: sim_harness::EngineKind::Rapier,
         }
@@ -638,6 +645,20 @@ impl Config {
             0.0,
             10.0,
         )?;
+        check_f64(
+            "fitness.heading_step_deg",
+            self.fitness.heading_step_deg,
+            0.0,
+            180.0,
+        )?;
+        if self.fitness.heading_step_deg > 0.0 && !self.search.feedback {
+            return Err(range(
+                "fitness.heading_step_deg",
+                "steps the heading setpoint, which only a closed-loop genome feels: set \
+                 search.feedback = true"
+                    .to_owned(),
+            ));
+        }
         check_int("select.finalists", self.select.finalists, 0, 1000)?;
         check_int("select.seeds", self.select.seeds, 1, 1000)?;
         check_f64("select.seconds", self.select.seconds, 0.1, 36_000.0)?;
@@ -838,6 +859,9 @@ push_scale = 1.0             # the pushes' force in the search's and the final c
                              # episodes, times the noise level's (the validation's stay as set)
 speed_cap_mps = 0.0          # noisy generations: an episode's fitness is at most this speed x
                              # the seconds it lasted, so beyond it only lasting longer pays (0: off)
+heading_step_deg = 0.0       # steering (needs search.feedback): noisy episodes step the heading
+                             # setpoint by +-this at a third, end at a fall only and score the
+                             # progress along the setpoint (0: off)
 servo = "ax12"               # servo model: "ax12", or "ideal" (no backlash, no torque-speed limit,
                              # stiff position control: close to the paper's ODE model)
 engine = "rapier"            # physics engine of the search and the final choice: "rapier", or

@@ -18,6 +18,8 @@ pub enum Problem {
         robot: Robot,
         /// Factor on the pushes' force (`fitness.push_scale`).
         push_scale: f64,
+        /// The steering episodes' setpoint step, degrees (`fitness.heading_step_deg`).
+        heading_step_deg: f64,
     },
     /// −Σx².
     Sphere,
@@ -33,6 +35,7 @@ impl Problem {
                 noise: c.fitness.noise,
                 robot: c.robot(),
                 push_scale: c.fitness.push_scale,
+                heading_step_deg: c.fitness.heading_step_deg,
             },
             ProblemKind::Sphere => Problem::Sphere,
             ProblemKind::Rosenbrock => Problem::Rosenbrock,
@@ -47,7 +50,16 @@ impl Problem {
                 noise,
                 robot,
                 push_scale,
-            } => return crate::walk::episode(job, *noise, *robot, *push_scale),
+                heading_step_deg,
+            } => {
+                return crate::walk::steered_episode(
+                    job,
+                    *noise,
+                    *robot,
+                    *push_scale,
+                    *heading_step_deg,
+                );
+            }
             Problem::Sphere => -x.iter().map(|v| v * v).sum::<f64>(),
             Problem::Rosenbrock => -rosenbrock(&x),
         };

@@ -53,6 +53,35 @@ pub fn episode(
     robot: Robot,
     push_scale: f64,
 ) -> Result<Outcome, EvalError> {
+    steered_episode(job, noise, robot, push_scale, 0.0)
+}
+
+/// The heading setpoint step of a steering job (`fitness.heading_step_deg`): `(run time,
+/// degrees)`, ±`step_deg` (the sign from the job's seed) at a third of the episode.
+/// `None` for a quiet job or a step of 0.
+pub fn heading_step(job: &Job, step_deg: f64) -> Option<(f64, f32)> {
+    if job.quiet || step_deg == 0.0 {
+        return None;
+    }
+    // The sign from a bit of the seed's SplitMix64 image, a stream of its own.
+    let z = job.seed.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    let z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    let z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    let sign = if (z ^ (z >> 31)) & 1 == 0 { 1.0 } else { -1.0 };
+    Some((job.episode_s / 3.0, (sign * step_deg) as f32))
+}
+
+/// [`episode`] with a heading setpoint step of `heading_step_deg` ([`heading_step`]; 0:
+/// none). A steered episode ends at a fall only (the path's limits are drawn for the
+/// straight walk) and scores its progress along the setpoint
+/// ([`sim_harness::Metrics::progress_m`]); its heading is reported against the setpoint.
+pub fn steered_episode(
+    job: &Job,
+    noise: NoiseLevel,
+    robot: Robot,
+    push_scale: f64,
+    heading_step_deg: f64,
+) -> Result<Outcome, EvalError> {
     let genome = match genome_of(&job.genes) {
         Some(g) => g,
         None => {
@@ -66,9 +95,20 @@ pub fn episode(
             });
         }
     };
-    let cfg = job_config(job, noise, robot, push_scale);
+    let mut cfg = job_config(job, noise, robot, push_scale);
+    let step = heading_step(job, heading_step_deg);
+    if let Some((at_s, deg)) = step {
+        cfg.heading_schedule_deg = vec![(at_s, deg)];
+        without_path_limits(&mut cfg);
+    }
     let m = run_episode(&genome, &cfg, job.seed).map_err(EvalError::Sim)?;
-    Ok(outcome(&m))
+    let mut o = outcome(&m);
+    if let Some((_, deg)) = step {
+        o.fitness = m.progress_m;
+        let off = m.heading_rad - f64::from(deg).to_radians();
+        o.heading_rad = off.sin().atan2(off.cos());
+    }
+    Ok(o)
 }
 
 /// What evolve keeps of an episode's metrics. It fell if sim-harness aborted it for a
@@ -145,6 +185,7 @@ pub(crate) mod tests {
             lateral_m: 0.0,
             heading_rad: 0.0,
             gear_impacts: 0,
+            progress_m: 1.0,
         }
     }
 
@@ -368,6 +409,49 @@ pub(crate) mod tests {
         assert!(!factory.fell && factory.survived_s >= 20.0, "{factory:?}");
         let o = episode(&quiet, NoiseLevel::None, stiff, 1.0).unwrap();
         assert!(o.fell, "{o:?}");
+    }
+
+    #[test]
+    fn a_steered_job_steps_its_setpoint_and_scores_its_progress_along_it() {
+        let (genome, job) = walker_job(6.0);
+        let steps: Vec<_> = (0..40)
+            .map(|seed| {
+                heading_step(
+                    &Job {
+                        seed,
+                        ..job.clone()
+                    },
+                    30.0,
+                )
+                .unwrap()
+            })
+            .collect();
+        assert!(steps.iter().all(|(at, d)| *at == 2.0 && d.abs() == 30.0));
+        let left = steps.iter().filter(|(_, d)| *d > 0.0).count();
+        assert!((10..=30).contains(&left), "{left} of 40 to the left");
+        assert_eq!(heading_step(&job, 0.0), None);
+        let quiet = Job {
+            quiet: true,
+            ..job.clone()
+        };
+        assert_eq!(heading_step(&quiet, 30.0), None);
+        // Zero step: the plain episode. A step: the open-loop walker walks on as before
+        // (it cannot feel the setpoint), but it is scored along the new heading and its
+        // heading is taken against it.
+        let plain = episode(&job, NoiseLevel::Paper, Robot::default(), 1.0).unwrap();
+        let same = steered_episode(&job, NoiseLevel::Paper, Robot::default(), 1.0, 0.0).unwrap();
+        assert_eq!(plain, same);
+        let steered =
+            steered_episode(&job, NoiseLevel::Paper, Robot::default(), 1.0, 30.0).unwrap();
+        let (_, deg) = heading_step(&job, 30.0).unwrap();
+        assert_eq!(steered.distance_m, plain.distance_m);
+        assert!(
+            steered.fitness < plain.distance_m - 0.01,
+            "{steered:?} {plain:?}"
+        );
+        let want = plain.heading_rad - f64::from(deg).to_radians();
+        assert!((steered.heading_rad - want).abs() < 1e-9);
+        let _ = genome;
     }
 
     #[test]

@@ -814,6 +814,17 @@ fn a_closed_loop_run_evolves_the_coupling_around_the_open_loop_gait() {
     open_only.search.start = Some(vec![0.0; evolve::job::CLOSED_LOOP_LEN]);
     let e = open_only.validate().unwrap_err().to_string();
     assert!(e.contains("search.start") && e.contains("114"), "{e}");
+    // Steering episodes are for a closed-loop search only.
+    open_only.search.start = None;
+    open_only.fitness.heading_step_deg = 30.0;
+    let e = open_only.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("fitness.heading_step_deg") && e.contains("search.feedback"),
+        "{e}"
+    );
+    let mut steering = config.clone();
+    steering.fitness.heading_step_deg = 30.0;
+    steering.validate().unwrap();
 }
 
 #[test]

@@ -257,10 +257,17 @@ pub struct Metrics {
     pub heading_rad: f64,
     /// Gear impacts (a backlash dead band crossed and closed) over the episode, all joints.
     pub gear_impacts: u64,
+    /// Progress along the heading setpoint: the feet centre's displacement projected, net
+    /// update by net update, on the direction of the setpoint in force, m. With no heading
+    /// schedule it is `distance_m`. What a steering search scores.
+    #[serde(default)]
+    pub progress_m: f64,
 }
 
 impl Metrics {
-    /// The bits of every deterministic field, for bit-identity checks.
+    /// The bits of every deterministic field, for bit-identity checks. `progress_m` is left
+    /// out: it is a function of the same walk, and reports written before it existed (the
+    /// committed validations) still compare.
     pub fn deterministic_bits(&self) -> Vec<u64> {
         vec![
             self.fitness.to_bits(),
@@ -569,6 +576,12 @@ impl Episode {
         }
         let t0 = self.profile.map(|_| Instant::now());
         if self.phase == Phase::Run && self.run_step >= self.next_net_update {
+            if !self.cfg.heading_schedule_deg.is_empty() {
+                let t = self.run_step as f64 * f64::from(self.world.dt_s());
+                let cdeg = heading_setpoint_cdeg(&self.cfg.heading_schedule_deg, t);
+                let setpoint = controller::sensors::heading_setpoint_rad(cdeg);
+                self.odometry.follow(self.world.as_ref(), setpoint);
+            }
             let tc = self.profile.map(|_| Instant::now());
             let targets: [f32; BIOLOID_JOINTS] = match &self.sensors {
                 Some(rig) => {
@@ -835,6 +848,13 @@ pub(crate) struct Odometry {
     foot_sole: [[f32; 3]; 2],
     start_feet: [[f32; 3]; 2],
     start_energy: f64,
+    /// Progress along the setpoint so far, up to `last_centre`.
+    progress_m: f64,
+    /// The feet centre at the last [`Odometry::follow`].
+    last_centre: [f64; 2],
+    /// The setpoint direction in force since then; `None` until the first call (no
+    /// heading schedule: progress is the distance).
+    along_rad: Option<f32>,
 }
 
 impl Odometry {
@@ -851,6 +871,9 @@ impl Odometry {
             foot_sole: [[0.005, -0.004, -0.0322], [0.005, 0.004, -0.0322]],
             start_feet: [[0.0; 3]; 2],
             start_energy: 0.0,
+            progress_m: 0.0,
+            last_centre: [0.0; 2],
+            along_rad: None,
         }
     }
 
@@ -865,6 +888,39 @@ impl Odometry {
     pub(crate) fn start(&mut self, world: &dyn Engine) {
         self.start_feet = self.foot_positions(world);
         self.start_energy = world.energy_j();
+        self.progress_m = 0.0;
+        self.last_centre = Self::centre(&self.start_feet);
+        self.along_rad = None;
+    }
+
+    fn centre(feet: &[[f32; 3]; 2]) -> [f64; 2] {
+        [
+            0.5 * (f64::from(feet[0][0]) + f64::from(feet[1][0])),
+            0.5 * (f64::from(feet[0][1]) + f64::from(feet[1][1])),
+        ]
+    }
+
+    /// The progress up to now: what was walked since the last [`Odometry::follow`],
+    /// projected on the direction then in force, added to the sum before it.
+    fn progress_to(&self, world: &dyn Engine) -> Option<f64> {
+        let h = self.along_rad?;
+        let c = Self::centre(&self.foot_positions(world));
+        let (sin, cos) = f64::from(h).sin_cos();
+        Some(
+            self.progress_m
+                + (c[0] - self.last_centre[0]) * cos
+                + (c[1] - self.last_centre[1]) * sin,
+        )
+    }
+
+    /// Books the walk so far against the setpoint in force and follows `setpoint_rad`
+    /// from now on ([`Metrics::progress_m`]).
+    pub(crate) fn follow(&mut self, world: &dyn Engine, setpoint_rad: f32) {
+        if let Some(p) = self.progress_to(world) {
+            self.progress_m = p;
+        }
+        self.last_centre = Self::centre(&self.foot_positions(world));
+        self.along_rad = Some(setpoint_rad);
     }
 
     pub(crate) fn abort_reason(
@@ -920,6 +976,11 @@ impl Odometry {
             ([0.0f64; 2], 0.0, 0.0)
         };
         let distance = 0.5 * (d[0] + d[1]);
+        let progress = if started {
+            self.progress_to(world).unwrap_or(distance)
+        } else {
+            0.0
+        };
         Metrics {
             fitness: d[0].min(d[1]),
             distance_m: distance,
@@ -937,6 +998,7 @@ impl Odometry {
             lateral_m: lat,
             heading_rad: heading,
             gear_impacts: world.engagements(),
+            progress_m: progress,
         }
     }
 }
@@ -962,7 +1024,39 @@ fn next_push(rng: &mut ChaCha8Rng, mean_s: f32, dt: f64, min_steps: u64) -> u64 
 
 #[cfg(test)]
 mod tests {
-    use super::{AbortReason, NoiseConfig, heading_of};
+    use super::{AbortReason, EpisodeConfig, NoiseConfig, NoiseLevel, heading_of, run_episode};
+
+    #[test]
+    fn progress_follows_the_heading_setpoint() {
+        let genome =
+            controller::Genome::from_json(include_str!("../../evolve/examples/walker.json"))
+                .unwrap();
+        let mut cfg = EpisodeConfig::with_noise(NoiseLevel::None);
+        cfg.duration_s = 8.0;
+        // No schedule: progress is the distance, bit for bit.
+        let plain = run_episode(&genome, &cfg, 1).unwrap();
+        assert_eq!(plain.progress_m, plain.distance_m);
+        assert!(plain.distance_m > 0.3, "{plain:?}");
+        // A schedule that stays at 0°: the same walk, the progress summed net update by
+        // net update along x.
+        cfg.heading_schedule_deg = vec![(0.0, 0.0)];
+        let zero = run_episode(&genome, &cfg, 1).unwrap();
+        assert_eq!(
+            zero.distance_m, plain.distance_m,
+            "an open-loop walk is unchanged"
+        );
+        assert!(
+            (zero.progress_m - plain.distance_m).abs() < 1e-9,
+            "{zero:?}"
+        );
+        // 90° (left) from the start: progress is the sideways walk, 180° the walk back.
+        cfg.heading_schedule_deg = vec![(0.0, 90.0)];
+        let left = run_episode(&genome, &cfg, 1).unwrap();
+        assert!((left.progress_m - plain.lateral_m).abs() < 1e-3, "{left:?}");
+        cfg.heading_schedule_deg = vec![(0.0, 0.0), (4.0, 180.0)];
+        let back = run_episode(&genome, &cfg, 1).unwrap();
+        assert!(back.progress_m < plain.distance_m - 0.1, "{back:?}");
+    }
 
     #[test]
     fn push_scale_multiplies_the_pushes_force_only() {

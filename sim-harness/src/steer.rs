@@ -197,15 +197,19 @@ impl SteerReport {
     /// One line: the seeds that passed and the figures behind it.
     pub fn summary(&self) -> String {
         let fell = self.runs.iter().filter(|r| r.fell).count();
-        let worst = self
+        let standing: Vec<f32> = self
             .runs
             .iter()
             .filter(|r| !r.fell)
             .map(|r| r.max_error_after_deg)
-            .fold(0.0f32, f32::max);
+            .collect();
+        let worst = match standing.iter().copied().reduce(f32::max) {
+            Some(w) => format!("largest error of those standing {w:.1}°"),
+            None => "none stood to the end".to_string(),
+        };
         format!(
             "steering {}° at {} s, held within {}° from {} s: {}/{} seeds passed ({} fell; \
-             largest error of those standing {:.1}°)",
+             {worst})",
             self.test.turn_deg,
             self.test.at_s,
             self.test.tolerance_deg,
@@ -213,7 +217,6 @@ impl SteerReport {
             self.passed,
             self.runs.len(),
             fell,
-            worst
         )
     }
 
