@@ -195,6 +195,31 @@ pub fn csv_row(sample: &Sample) -> String {
     )
 }
 
+/// The CSV header matching [`sensors_csv_row`].
+pub const SENSORS_CSV_HEADER: &str = "update,wall_s,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z,load_left_raw,load_right_raw,heading_setpoint_cdeg,bus_time_us,reused";
+
+/// One net update's sensor readings (a closed-loop genome's `Event::Sensed`) as a CSV line,
+/// without the newline: the update's number from 1, the host's seconds since the player
+/// started (before the servo check), the raw readings as the controller gets them, the reads' bus time, and whether a
+/// missed read was filled with its last good value (1) or not (0).
+pub fn sensors_csv_row(
+    update: u64,
+    wall_s: f64,
+    sensors: &controller::Sensors,
+    bus_time: std::time::Duration,
+    reused: bool,
+) -> String {
+    let [gx, gy, gz] = sensors.gyro_raw;
+    let [ax, ay, az] = sensors.accel_raw;
+    let [ll, lr] = sensors.foot_load_raw;
+    format!(
+        "{update},{wall_s:.6},{gx},{gy},{gz},{ax},{ay},{az},{ll},{lr},{},{},{}",
+        sensors.heading_setpoint_cdeg,
+        bus_time.as_micros(),
+        u8::from(reused)
+    )
+}
+
 /// Lateness of the gait's goal writes against their schedule.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Timing {

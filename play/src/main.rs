@@ -16,7 +16,7 @@ use play::{
 use serde_json::json;
 use servo_bus::cli::{Failure, LinkArgs, bus_failure};
 use servo_bus::startup::{Profile, StartupError};
-use supervisor::{Event, Sample, StopReason};
+use supervisor::{Event, StopReason};
 
 /// Exit status: the genome cannot be read or cannot drive this layout.
 const EXIT_GENOME: u8 = 8;
@@ -106,6 +106,11 @@ struct PlayArgs {
     /// at the end).
     #[arg(long, value_name = "FILE")]
     csv: Option<std::path::PathBuf>,
+    /// Log a closed-loop genome's sensor readings, one row per net update (IMU, ankle
+    /// loads, heading setpoint, the reads' bus time), to this CSV file (written to
+    /// FILE.part, renamed at the end). An open-loop genome reads no sensor: refused.
+    #[arg(long, value_name = "FILE")]
+    sensors_csv: Option<std::path::PathBuf>,
     /// Servo profile, TOML: return_delay_us, compliance_margin, compliance_slope,
     /// punch, torque_limit, moving_speed, ramp_speed_rad_s, min_ramp_s,
     /// min_voltage_v, max_voltage_v, max_temperature_c. Flags below override it.
@@ -205,9 +210,21 @@ fn run(cli: &Cli) -> Result<(), Failure> {
     };
 
     let mut csv = match &args.csv {
-        Some(path) => Some(CsvLog::create(path)?),
+        Some(path) => Some(CsvLog::create(path, play::CSV_HEADER)?),
         None => None,
     };
+    if args.sensors_csv.is_some() && !genome.is_closed_loop() {
+        return Err(Failure::new(
+            2,
+            "--sensors-csv: the genome is open-loop and reads no sensor".to_string(),
+        ));
+    }
+    let mut sensors_csv = match &args.sensors_csv {
+        Some(path) => Some(CsvLog::create(path, play::SENSORS_CSV_HEADER)?),
+        None => None,
+    };
+    let walk_start = std::time::Instant::now();
+    let mut sensed_updates = 0u64;
     let mut bus = cli.link.open()?;
     let stop = Arc::new(AtomicBool::new(false));
     let flag = Arc::clone(&stop);
@@ -242,7 +259,21 @@ fn run(cli: &Cli) -> Result<(), Failure> {
     let mut observe = |event: Event<'_>| match event {
         Event::Sample(s) => {
             if let Some(log) = csv.as_mut() {
-                if let Err(e) = log.row(s) {
+                if let Err(e) = log.line(&csv_row(s)) {
+                    csv_error.get_or_insert(e);
+                }
+            }
+        }
+        Event::Sensed {
+            sensors,
+            bus_time,
+            reused,
+        } => {
+            sensed_updates += 1;
+            if let Some(log) = sensors_csv.as_mut() {
+                let wall_s = walk_start.elapsed().as_secs_f64();
+                let row = play::sensors_csv_row(sensed_updates, wall_s, sensors, bus_time, reused);
+                if let Err(e) = log.line(&row) {
                     csv_error.get_or_insert(e);
                 }
             }
@@ -286,6 +317,9 @@ fn run(cli: &Cli) -> Result<(), Failure> {
         &mut observe,
     );
     if let Some(log) = csv {
+        log.finish()?;
+    }
+    if let Some(log) = sensors_csv {
         log.finish()?;
     }
     if let Some(e) = csv_error {
@@ -434,14 +468,14 @@ struct CsvLog {
 }
 
 impl CsvLog {
-    fn create(path: &std::path::Path) -> Result<CsvLog, Failure> {
+    fn create(path: &std::path::Path, header: &str) -> Result<CsvLog, Failure> {
         let mut part = path.as_os_str().to_owned();
         part.push(".part");
         let part = std::path::PathBuf::from(part);
         let file = File::create(&part)
             .map_err(|e| Failure::new(1, format!("cannot create {}: {e}", part.display())))?;
         let mut out = BufWriter::new(file);
-        writeln!(out, "{}", play::CSV_HEADER)
+        writeln!(out, "{header}")
             .map_err(|e| Failure::new(1, format!("cannot write {}: {e}", part.display())))?;
         Ok(CsvLog {
             out,
@@ -450,8 +484,8 @@ impl CsvLog {
         })
     }
 
-    fn row(&mut self, s: &Sample) -> std::io::Result<()> {
-        writeln!(self.out, "{}", csv_row(s))
+    fn line(&mut self, row: &str) -> std::io::Result<()> {
+        writeln!(self.out, "{row}")
     }
 
     fn finish(mut self) -> Result<(), Failure> {

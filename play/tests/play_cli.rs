@@ -224,3 +224,98 @@ fn ctrl_c_stops_safely_with_exit_130() {
         assert_eq!(read(emu.path_str(), id, "torque_enable"), 0);
     }
 }
+
+/// A closed-loop genome: the golden genome with some coupling weights.
+fn closed_loop_genome() -> PathBuf {
+    let genome = Genome::from_file_bytes(&std::fs::read(GOLDEN).unwrap()).unwrap();
+    let mut fb = controller::Feedback::NONE;
+    fb.weights[3][7] = 0.05;
+    fb.weights[5][1] = -0.02;
+    let g = genome.with_feedback(fb).unwrap();
+    let path = scratch("closed.json");
+    std::fs::write(&path, g.to_json()).unwrap();
+    path
+}
+
+/// The emulator's servos, and a bus IMU whose sample counter runs (a stuck counter is a
+/// dead IMU to the supervisor) with fixed rates and accelerations.
+struct ImuPlant {
+    servos: servo_bus::virtual_bus::LinearPlant<{ servo_bus::emulator::CAPACITY }>,
+    count: u16,
+}
+
+impl servo_bus::virtual_bus::ServoPlant for ImuPlant {
+    fn advance(&mut self, tables: &mut [servo_bus::virtual_bus::ControlTable], dt: Duration) {
+        self.servos.advance(tables, dt);
+        self.count = self.count.wrapping_add(1);
+        let reading = servo_bus::imu::ImuReading {
+            sample_count: self.count,
+            gyro_raw: [12, -34, 56],
+            accel_raw: [-100, 200, 16300],
+        };
+        for t in tables.iter_mut() {
+            t.set_imu_reading(&reading);
+        }
+    }
+}
+
+#[test]
+fn a_closed_loop_walk_logs_its_sensor_readings_per_net_update() {
+    let ids: Vec<u8> = (1..=19).collect();
+    let plant = ImuPlant {
+        servos: Default::default(),
+        count: 0,
+    };
+    let mut bus = servo_bus::virtual_bus::VirtualBus::new(&ids, plant).unwrap();
+    bus.add_imu(servo_bus::imu::DEFAULT_ID).unwrap();
+    let emu = Emulator::open(bus).expect("a pty").spawn();
+    let genome = closed_loop_genome();
+    let log = scratch("sensors.csv");
+    let out = cli(
+        emu.path_str(),
+        &[
+            "--json",
+            "--genome",
+            genome.to_str().unwrap(),
+            "--seconds",
+            "1",
+            "--speedup",
+            "2",
+            "--hold-s",
+            "0.2",
+            "--heading-deg",
+            "12.5",
+            "--sensors-csv",
+            log.to_str().unwrap(),
+        ],
+    );
+    assert!(out.status.success(), "{}\n{}", stdout(&out), stderr(&out));
+    let v: serde_json::Value = serde_json::from_str(stdout(&out).trim()).unwrap();
+    let updates = v["net_updates"].as_u64().unwrap();
+    assert_eq!(updates, 10);
+    let text = std::fs::read_to_string(&log).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some(play::SENSORS_CSV_HEADER));
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect();
+    assert_eq!(rows.len() as u64, updates, "{text}");
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r.len(), 13, "{r:?}");
+        assert_eq!(r[0], (k + 1).to_string());
+        // The device's registers, as the controller gets them; the heading in cdeg.
+        assert_eq!(&r[2..8], ["12", "-34", "56", "-100", "200", "16300"]);
+        assert_eq!(r[10], "1250");
+        assert!(r[11].parse::<u64>().unwrap() > 0, "{r:?}");
+        assert_eq!(r[12], "0");
+    }
+    assert!(!scratch("sensors.csv.part").exists());
+
+    // An open-loop genome has no sensors to log: a usage error, before the bus.
+    let out = cli(
+        emu.path_str(),
+        &["--genome", GOLDEN, "--sensors-csv", log.to_str().unwrap()],
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(stderr(&out).contains("--sensors-csv"), "{}", stderr(&out));
+}
