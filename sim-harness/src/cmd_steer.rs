@@ -8,7 +8,7 @@ use clap::Args;
 use sim_harness::steer::{SteerTest, run_steer};
 use sim_harness::transfer::nominal_config;
 
-use super::{GenomeSource, Noise, SeedRange, write_atomic};
+use super::{GenomeSource, Noise, SeedRange, write_atomic, write_png_of};
 
 #[derive(Args, Debug)]
 pub(crate) struct SteerArgs {
@@ -94,15 +94,13 @@ pub(crate) fn cmd_steer(a: SteerArgs) -> Result<ExitCode> {
         write_atomic(p, serde_json::to_string(&report)?.as_bytes())?;
     }
     if let Some(p) = &a.png {
-        let title = match &a.genome.genome {
-            Some(g) => format!("steering test of {} (top view)", g.display()),
-            None => "steering test (top view)".to_string(),
-        };
-        atomic_file::write_via_path(p, |tmp| -> Result<()> {
-            report
-                .draw_png(tmp, &title)
-                .map_err(|e| anyhow::anyhow!("cannot draw {}: {e}", p.display()))
-        })?;
+        write_png_of(
+            p,
+            "steering test",
+            " (top view)",
+            &a.genome,
+            |tmp, title| report.draw_png(tmp, title),
+        )?;
     }
     Ok(if report.passed == report.runs.len() {
         ExitCode::SUCCESS

@@ -10,7 +10,9 @@ use sim_harness::transfer::{
 };
 use sim_harness::{AbortThresholds, SimConfig};
 
-use super::{GenomeSource, SeedRange, Servo, episode_counter, push_scale, write_atomic};
+use super::{
+    GenomeSource, SeedRange, Servo, episode_counter, push_scale, write_atomic, write_png_of,
+};
 
 #[derive(Args, Debug)]
 pub(crate) struct TransferArgs {
@@ -98,16 +100,9 @@ pub(crate) fn cmd_transfer(a: TransferArgs) -> Result<ExitCode> {
         write_atomic(p, md.as_bytes())?;
     }
     if let Some(p) = &a.png {
-        let title = match &a.genome.genome {
-            Some(g) => format!("transfer matrix of {}", g.display()),
-            None => "transfer matrix".to_string(),
-        };
-        atomic_file::write_via_path(p, |tmp| -> Result<()> {
-            matrix
-                .draw_png(tmp, &title)
-                .map_err(|e| anyhow::anyhow!("cannot draw {}: {e}", p.display()))
-        })
-        .with_context(|| format!("cannot write {}", p.display()))?;
+        write_png_of(p, "transfer matrix", "", &a.genome, |tmp, title| {
+            matrix.draw_png(tmp, title)
+        })?;
     }
     if a.json {
         println!("{json}");

@@ -441,10 +441,6 @@ fn main() -> ExitCode {
     }
 }
 
-/// Writes `bytes` to `path` atomically and durably ([`atomic_file::write`]), so a kill
-/// never leaves a half-written file.
-/// A progress callback for parallel episodes: counts them and prints `n/total episodes`
-/// on stderr, unless `quiet` (JSON output).
 /// The seeds and threads of a command that runs many seeds in parallel (`transfer`,
 /// `steer`).
 #[derive(Args, Debug)]
@@ -477,6 +473,8 @@ impl SeedRange {
     }
 }
 
+/// A progress callback for parallel episodes: counts them and prints `n/total episodes`
+/// on stderr, unless `quiet` (JSON output).
 pub(crate) fn episode_counter(total: usize, quiet: bool) -> impl Fn() + Sync {
     let done = std::sync::atomic::AtomicUsize::new(0);
     move || {
@@ -488,6 +486,27 @@ pub(crate) fn episode_counter(total: usize, quiet: bool) -> impl Fn() + Sync {
     }
 }
 
+/// Draws a figure of the genome of `source` to `path`, atomically: titled "`what` of
+/// FILE`suffix`" (or "`what``suffix`" for a built-in genome).
+pub(crate) fn write_png_of(
+    path: &Path,
+    what: &str,
+    suffix: &str,
+    source: &GenomeSource,
+    draw: impl FnOnce(&Path, &str) -> Result<(), String>,
+) -> Result<()> {
+    let title = match &source.genome {
+        Some(g) => format!("{what} of {}{suffix}", g.display()),
+        None => format!("{what}{suffix}"),
+    };
+    atomic_file::write_via_path(path, |tmp| -> Result<()> {
+        draw(tmp, &title).map_err(|e| anyhow::anyhow!("cannot draw {}: {e}", path.display()))
+    })
+    .with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Writes `bytes` to `path` atomically and durably ([`atomic_file::write`]), so a kill
+/// never leaves a half-written file.
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     atomic_file::write(path, bytes).with_context(|| format!("cannot write {}", path.display()))
 }
