@@ -7,7 +7,7 @@
 //! `play --heading-deg` and the stdin `h D` command send it on the robot. The path's limits
 //! are lifted (they are drawn for the straight walk), so only a fall ends an episode. The
 //! robot is given `turn_s` to turn; from `at_s + turn_s` to the end its torso heading
-//! (the yaw of the torso's x axis, [`Metrics::heading_rad`]) is compared with the new
+//! (the yaw of the torso's x axis, [`crate::Metrics::heading_rad`]) is compared with the new
 //! setpoint at every sample.
 //!
 //! Deterministic: each seed's episode is a function of the genome, the configuration and
