@@ -135,16 +135,26 @@ pub fn genes_of(genome: &Genome, closed_loop: bool) -> Vec<f32> {
 /// The seed of episode `k` of genome `index` in `generation`: SplitMix64 over the four
 /// numbers, so neighbouring indices give unrelated seeds.
 pub fn derive_seed(run_seed: u64, generation: u64, index: u64, k: u64) -> u64 {
-    fn mix(mut z: u64) -> u64 {
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    let mut h = mix(run_seed.wrapping_add(0x9e37_79b9_7f4a_7c15));
+    let mut h = splitmix64(run_seed);
     for x in [generation, index, k] {
-        h = mix(h ^ x.wrapping_add(0x9e37_79b9_7f4a_7c15));
+        h = finalise(h ^ x.wrapping_add(GOLDEN));
     }
     h
+}
+
+/// SplitMix64's increment, the golden ratio.
+const GOLDEN: u64 = 0x9e37_79b9_7f4a_7c15;
+
+/// SplitMix64's finaliser.
+fn finalise(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// One SplitMix64 step from state `z`: the increment, then the finaliser.
+pub(crate) fn splitmix64(z: u64) -> u64 {
+    finalise(z.wrapping_add(GOLDEN))
 }
 
 #[cfg(test)]

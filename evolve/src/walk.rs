@@ -63,11 +63,12 @@ pub fn heading_step(job: &Job, step_deg: f64) -> Option<(f64, f32)> {
     if job.quiet || step_deg == 0.0 {
         return None;
     }
-    // The sign from a bit of the seed's SplitMix64 image, a stream of its own.
-    let z = job.seed.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    let z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    let z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    let sign = if (z ^ (z >> 31)) & 1 == 0 { 1.0 } else { -1.0 };
+    // The sign from a bit of the seed's SplitMix64 image.
+    let sign = if crate::job::splitmix64(job.seed) & 1 == 0 {
+        1.0
+    } else {
+        -1.0
+    };
     Some((job.episode_s / 3.0, (sign * step_deg) as f32))
 }
 
