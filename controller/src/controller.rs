@@ -5,7 +5,7 @@ use crate::NUM_NEURONS;
 use crate::genome::{Genome, GenomeFileError};
 use crate::layout::{JointLayout, LayoutError, Side};
 use crate::math::MathBackend;
-use crate::sensors::{self, Feedback, SENSOR_INPUTS, Sensors};
+use crate::sensors::{self, Entrainment, Feedback, SENSOR_INPUTS, Sensors};
 
 /// The oscillator's initial activation, as in the paper's Fig. 4: a = (0.01, 0.0).
 /// The origin is a fixed point of `tanh(Ω a)`, so the state must start off it.
@@ -59,16 +59,21 @@ impl core::error::Error for ControllerError {
 /// [`Controller::step_with`] takes the robot's [`Sensors`] readings; each output neuron
 /// then adds its coupling-weighted inputs to its sum ([`crate::sensors`]):
 /// `o_j = tanh(w_j1·a1 + w_j2·a2 + θ_j + Σ_k c_jk·x_k)`, the left copy with the mirrored
-/// inputs. The inputs reach the output neurons only, not the oscillator. For an
-/// open-loop genome (all coupling weights zero) the sum is not formed at all, so
-/// `step_with` gives exactly the targets of [`Controller::step`], bit for bit, whatever
-/// the readings.
+/// inputs. A genome with entrainment weights ([`crate::Entrainment`], format version 3)
+/// also feeds the oscillator: `a_i ← tanh(Σ_l ω_il·a_l + Σ_k e_ik·u_k)`, with `u` the
+/// inputs that change sign in the mirror ([`sensors::odd_inputs`]), so the shared
+/// oscillator stays symmetric. For an open-loop genome (all weights zero) the sums are not
+/// formed at all, so `step_with` gives exactly the targets of [`Controller::step`], bit
+/// for bit, whatever the readings; and a genome without entrainment steps its oscillator
+/// exactly as the open loop does.
 #[derive(Clone, Debug)]
 pub struct Controller<const J: usize> {
     omega: [[f32; 2]; 2],
     neurons: [[f32; 3]; NUM_NEURONS],
     feedback: Feedback,
     closed_loop: bool,
+    entrainment: Entrainment,
+    entrained: bool,
     gyro_bias_raw: [i16; 3],
     yaw_rad: f32,
     inputs: [f32; SENSOR_INPUTS],
@@ -119,7 +124,9 @@ impl<const J: usize> Controller<J> {
             omega: genome.omega(),
             neurons,
             feedback: *genome.feedback(),
-            closed_loop: genome.is_closed_loop(),
+            closed_loop: genome.feedback().is_active(),
+            entrainment: *genome.entrainment(),
+            entrained: genome.is_entrained(),
             gyro_bias_raw: [0; 3],
             yaw_rad: 0.0,
             inputs: [0.0; SENSOR_INPUTS],
@@ -171,16 +178,20 @@ impl<const J: usize> Controller<J> {
         self.step()
     }
 
-    /// One net update: `a ← tanh(Ω a)`, then the outputs and joint targets for the new
-    /// state, with the inputs of the last [`Controller::step_with`] (none for an open-loop
-    /// run). Returns the new joint targets, radians, in layout order.
+    /// One net update: `a ← tanh(Ω a)` (plus the entrainment drive, see the type's docs),
+    /// then the outputs and joint targets for the new state, with the inputs of the last
+    /// [`Controller::step_with`] (none for an open-loop run). Returns the new joint
+    /// targets, radians, in layout order.
     pub fn step(&mut self) -> &[f32; J] {
         let [[w11, w12], [w21, w22]] = self.omega;
         let [a1, a2] = self.a;
-        self.a = [
-            self.backend.tanh(w11 * a1 + w12 * a2),
-            self.backend.tanh(w21 * a1 + w22 * a2),
-        ];
+        let mut sum = [w11 * a1 + w12 * a2, w21 * a1 + w22 * a2];
+        if self.entrained {
+            let u = sensors::odd_inputs(&self.inputs);
+            sum[0] += self.entrainment.drive(0, &u);
+            sum[1] += self.entrainment.drive(1, &u);
+        }
+        self.a = [self.backend.tanh(sum[0]), self.backend.tanh(sum[1])];
         self.tick = self.tick.wrapping_add(1);
         self.compute_outputs();
         &self.targets
@@ -233,9 +244,10 @@ impl<const J: usize> Controller<J> {
         self.yaw_rad
     }
 
-    /// Whether the genome weighs its sensors.
+    /// Whether the genome weighs its sensors (in its output neurons, its oscillator or
+    /// both): the caller then reads them and calls [`Controller::step_with`].
     pub fn is_closed_loop(&self) -> bool {
-        self.closed_loop
+        self.closed_loop || self.entrained
     }
 
     /// The outputs `o_0..o_9` of the current step (right side and centre).

@@ -3,13 +3,17 @@
 //!
 //! Gene order: `[ω11, ω12, ω21, ω22, then (w_j1, w_j2, θ_j) for j = 0..9]`.
 //! The coupling weights ([`Feedback`]) come after, neuron by neuron; gene index
-//! `34 + 8·j + k` is neuron j's weight of sensor input k ([`crate::sensors`]).
+//! `34 + 8·j + k` is neuron j's weight of sensor input k ([`crate::sensors`]). The
+//! oscillator's entrainment weights ([`Entrainment`]) come last: gene index `114 + 5·i + k`
+//! is oscillator neuron i's weight of odd input k.
 //! Besides the genes, a genome records what it means: the joint layout it was evolved
 //! for (as a [`JointLayout::fingerprint`]), the math backend, and the net update rate.
 
 use crate::layout::JointLayout;
 use crate::math::MathBackend;
-use crate::sensors::{Feedback, INPUT_NAMES, SENSOR_INPUTS};
+use crate::sensors::{
+    Entrainment, Feedback, INPUT_NAMES, OSCILLATOR_INPUT_NAMES, OSCILLATOR_INPUTS, SENSOR_INPUTS,
+};
 use crate::{GENOME_LEN, NUM_NEURONS};
 
 /// The largest magnitude a gene may have. `tanh` saturates long before: with |x| ≤ 100
@@ -75,7 +79,8 @@ impl core::fmt::Display for GenomeError {
 impl core::error::Error for GenomeError {}
 
 /// Displays the name of gene `index`: [`gene_name`] for the 34 open-loop genes,
-/// `c{j}_{input}` (e.g. `c3_tilt_roll`) for the coupling weights after them.
+/// `c{j}_{input}` (e.g. `c3_tilt_roll`) for the coupling weights after them, `e{i}_{input}`
+/// (e.g. `e0_roll_rate`) for the entrainment weights after those.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct GeneName(pub usize);
 
@@ -86,6 +91,11 @@ impl core::fmt::Display for GeneName {
             Some(k) if k < Feedback::LEN => {
                 let (j, input) = (k / SENSOR_INPUTS, k % SENSOR_INPUTS);
                 write!(f, "c{j}_{}", INPUT_NAMES[input])
+            }
+            Some(k) if k < Feedback::LEN + Entrainment::LEN => {
+                let k = k - Feedback::LEN;
+                let (i, input) = (k / OSCILLATOR_INPUTS, k % OSCILLATOR_INPUTS);
+                write!(f, "e{i}_{}", OSCILLATOR_INPUT_NAMES[input])
             }
             Some(_) => f.write_str("?"),
         }
@@ -112,6 +122,7 @@ pub fn gene_name(index: usize) -> &'static str {
 pub struct Genome {
     genes: [f32; GENOME_LEN],
     feedback: Feedback,
+    entrainment: Entrainment,
     layout_id: u32,
     backend: MathBackend,
     net_rate_hz: f32,
@@ -145,6 +156,7 @@ impl Genome {
         Ok(Genome {
             genes,
             feedback: Feedback::NONE,
+            entrainment: Entrainment::NONE,
             layout_id,
             backend,
             net_rate_hz,
@@ -163,10 +175,31 @@ impl Genome {
         &self.feedback
     }
 
+    /// The same genome with entrainment weights (sensors into the oscillator), validated
+    /// like the genes (gene indices 114.. in errors).
+    pub fn with_entrainment(&self, entrainment: Entrainment) -> Result<Genome, GenomeError> {
+        check_genes(&entrainment.flat(), GENOME_LEN + Feedback::LEN)?;
+        Ok(Genome {
+            entrainment,
+            ..*self
+        })
+    }
+
+    /// The entrainment weights ([`Entrainment::NONE`] unless the oscillator weighs sensors).
+    pub fn entrainment(&self) -> &Entrainment {
+        &self.entrainment
+    }
+
     /// Whether the genome weighs its sensors: a closed-loop genome, written as format
-    /// version 2. An open-loop genome is written as version 1, byte for byte as before.
+    /// version 2, or 3 when its oscillator weighs them too ([`Genome::is_entrained`]). An
+    /// open-loop genome is written as version 1, byte for byte as before.
     pub fn is_closed_loop(&self) -> bool {
-        self.feedback.is_active()
+        self.feedback.is_active() || self.entrainment.is_active()
+    }
+
+    /// Whether the oscillator weighs sensors (an entrainment weight is not zero).
+    pub fn is_entrained(&self) -> bool {
+        self.entrainment.is_active()
     }
 
     /// A genome for `layout`, with the native backend and the paper's 10 Hz.
@@ -202,6 +235,7 @@ impl Genome {
         Genome {
             genes,
             feedback: Feedback::NONE,
+            entrainment: Entrainment::NONE,
             layout_id: crate::BIOLOID_19.fingerprint(),
             backend: MathBackend::NATIVE,
             net_rate_hz: PAPER_NET_RATE_HZ,
@@ -216,6 +250,7 @@ impl Genome {
         Genome {
             genes,
             feedback: Feedback::NONE,
+            entrainment: Entrainment::NONE,
             layout_id: crate::BIOLOID_19.fingerprint(),
             backend: MathBackend::NATIVE,
             net_rate_hz: PAPER_NET_RATE_HZ,
@@ -227,6 +262,7 @@ impl Genome {
         let g = Genome::new(genes, self.layout_id, self.backend, self.net_rate_hz)?;
         Ok(Genome {
             feedback: self.feedback,
+            entrainment: self.entrainment,
             ..g
         })
     }
@@ -316,7 +352,7 @@ pub struct GenomeFile;
 /// them. Dereferences to `[u8]`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct GenomeBytes {
-    buf: [u8; GenomeFile::LEN_V2],
+    buf: [u8; GenomeFile::LEN_V3],
     len: usize,
 }
 
@@ -505,6 +541,8 @@ mod field {
     pub const CRC: Range<usize> = 152..156;
     pub const FEEDBACK: usize = 152;
     pub const CRC_V2: Range<usize> = 472..476;
+    pub const ENTRAINMENT: usize = 472;
+    pub const CRC_V3: Range<usize> = 512..516;
 }
 
 fn le_u32(b: &[u8], r: core::ops::Range<usize>) -> u32 {
@@ -520,30 +558,40 @@ impl GenomeFile {
     pub const VERSION: u16 = 1;
     /// The format version of a closed-loop genome (with sensor coupling weights).
     pub const VERSION_V2: u16 = 2;
+    /// The format version of a genome whose oscillator weighs sensors too (with sensor
+    /// coupling and entrainment weights).
+    pub const VERSION_V3: u16 = 3;
     /// The exact length of a version 1 file.
     pub const LEN: usize = field::CRC.end;
     /// The exact length of a version 2 file.
     pub const LEN_V2: usize = field::CRC_V2.end;
+    /// The exact length of a version 3 file.
+    pub const LEN_V3: usize = field::CRC_V3.end;
 
     /// The length of a file of format `version`, if this build reads it.
     pub const fn len_of_version(version: u16) -> Option<usize> {
         match version {
             GenomeFile::VERSION => Some(GenomeFile::LEN),
             GenomeFile::VERSION_V2 => Some(GenomeFile::LEN_V2),
+            GenomeFile::VERSION_V3 => Some(GenomeFile::LEN_V3),
             _ => None,
         }
     }
 
     /// Writes `genome` as a binary file: version 1 for an open-loop genome (byte for byte
-    /// what every earlier build wrote), version 2 for a closed-loop one.
+    /// what every earlier build wrote), version 2 for a closed-loop one, version 3 for one
+    /// whose oscillator weighs sensors too.
     pub fn emit(genome: &Genome) -> GenomeBytes {
         let v2 = genome.is_closed_loop();
-        let (version, crc_at) = if v2 {
+        let v3 = genome.is_entrained();
+        let (version, crc_at) = if v3 {
+            (GenomeFile::VERSION_V3, field::CRC_V3)
+        } else if v2 {
             (GenomeFile::VERSION_V2, field::CRC_V2)
         } else {
             (GenomeFile::VERSION, field::CRC)
         };
-        let mut b = [0u8; GenomeFile::LEN_V2];
+        let mut b = [0u8; GenomeFile::LEN_V3];
         b[field::MAGIC].copy_from_slice(&GenomeFile::MAGIC);
         b[field::VERSION].copy_from_slice(&version.to_le_bytes());
         b[field::BACKEND] = genome.backend.code();
@@ -557,6 +605,12 @@ impl GenomeFile {
         if v2 {
             for (k, w) in genome.feedback.flat().iter().enumerate() {
                 let at = field::FEEDBACK + 4 * k;
+                b[at..at + 4].copy_from_slice(&w.to_bits().to_le_bytes());
+            }
+        }
+        if v3 {
+            for (k, w) in genome.entrainment.flat().iter().enumerate() {
+                let at = field::ENTRAINMENT + 4 * k;
                 b[at..at + 4].copy_from_slice(&w.to_bits().to_le_bytes());
             }
         }
@@ -627,7 +681,16 @@ impl GenomeFile {
             let at = field::FEEDBACK + 4 * k;
             *w = f32::from_bits(le_u32(bytes, at..at + 4));
         }
-        Ok(genome.with_feedback(Feedback::from_flat(&flat))?)
+        let genome = genome.with_feedback(Feedback::from_flat(&flat))?;
+        if version == GenomeFile::VERSION_V2 {
+            return Ok(genome);
+        }
+        let mut flat = [0.0f32; Entrainment::LEN];
+        for (k, w) in flat.iter_mut().enumerate() {
+            let at = field::ENTRAINMENT + 4 * k;
+            *w = f32::from_bits(le_u32(bytes, at..at + 4));
+        }
+        Ok(genome.with_entrainment(Entrainment::from_flat(&flat))?)
     }
 
     /// [`GenomeFile::parse`], then checks that the genome was made for `layout` and the
@@ -698,11 +761,11 @@ mod tests {
         b[0] = b'X';
         assert_eq!(GenomeFile::parse(&b), Err(GenomeFileError::BadMagic));
         let mut b = good;
-        b[4] = 3;
+        b[4] = 4;
         recrc(&mut b);
         assert_eq!(
             GenomeFile::parse(&b),
-            Err(GenomeFileError::UnsupportedVersion { found: 3 })
+            Err(GenomeFileError::UnsupportedVersion { found: 4 })
         );
         // A version 1 body labelled version 2 is too short for version 2.
         let mut b = good;

@@ -16,13 +16,16 @@
 //!
 //! A closed-loop genome is `"version": 2` and has one more key, `"feedback"`: 10 rows
 //! (one per output neuron) of the 8 coupling weights, in the input order of
-//! [`crate::sensors`]. An open-loop genome is written as version 1, as before.
+//! [`crate::sensors`]. A genome whose oscillator weighs sensors too is `"version": 3`,
+//! with `"feedback"` and `"entrainment"`: 2 rows (one per oscillator neuron) of the 5
+//! weights of [`crate::sensors::odd_inputs`]. An open-loop genome is written as version 1,
+//! as before.
 
 use serde::{Deserialize, Serialize};
 
 use crate::genome::{Genome, GenomeFile, GenomeFileError};
 use crate::math::MathBackend;
-use crate::sensors::{Feedback, SENSOR_INPUTS};
+use crate::sensors::{Entrainment, Feedback, OSCILLATOR_INPUTS, SENSOR_INPUTS};
 use crate::{GENOME_LEN, NUM_NEURONS};
 
 /// The `format` tag of a JSON genome.
@@ -46,9 +49,12 @@ pub struct GenomeJson {
     pub oscillator: [f32; 4],
     /// `[w_j1, w_j2, θ_j]` for j = 0..9.
     pub neurons: [[f32; 3]; NUM_NEURONS],
-    /// Version 2 only: the sensor coupling weights, `[c_j0 .. c_j7]` for j = 0..9.
+    /// Versions 2 and 3: the sensor coupling weights, `[c_j0 .. c_j7]` for j = 0..9.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub feedback: Option<[[f32; SENSOR_INPUTS]; NUM_NEURONS]>,
+    /// Version 3 only: the entrainment weights, `[e_i0 .. e_i4]` for i = 0, 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub entrainment: Option<[[f32; OSCILLATOR_INPUTS]; 2]>,
 }
 
 /// Why a JSON document is not a genome.
@@ -62,8 +68,10 @@ pub enum JsonError {
     UnsupportedVersion(u16),
     /// The values are not a valid genome.
     Invalid(GenomeFileError),
-    /// `feedback` is missing from a version 2 document, or present in a version 1 one.
+    /// `feedback` is missing from a version 2 or 3 document, or present in a version 1 one.
     FeedbackVersion(u16),
+    /// `entrainment` is missing from a version 3 document, or present in an earlier one.
+    EntrainmentVersion(u16),
 }
 
 impl core::fmt::Display for JsonError {
@@ -81,8 +89,17 @@ impl core::fmt::Display for JsonError {
             JsonError::Invalid(e) => write!(f, "genome JSON: {e}"),
             JsonError::FeedbackVersion(v) => write!(
                 f,
-                "genome JSON: version {v} {} a \"feedback\" key (version 2 has one, version 1 none)",
-                if *v == GenomeFile::VERSION_V2 {
+                "genome JSON: version {v} {} a \"feedback\" key (versions 2 and 3 have one, version 1 none)",
+                if *v == GenomeFile::VERSION {
+                    "cannot have"
+                } else {
+                    "needs"
+                }
+            ),
+            JsonError::EntrainmentVersion(v) => write!(
+                f,
+                "genome JSON: version {v} {} an \"entrainment\" key (version 3 has one, versions 1 and 2 none)",
+                if *v == GenomeFile::VERSION_V3 {
                     "needs"
                 } else {
                     "cannot have"
@@ -110,9 +127,12 @@ impl From<&Genome> for GenomeJson {
         }
         let [[w11, w12], [w21, w22]] = g.omega();
         let closed = g.is_closed_loop();
+        let entrained = g.is_entrained();
         GenomeJson {
             format: FORMAT.to_owned(),
-            version: if closed {
+            version: if entrained {
+                GenomeFile::VERSION_V3
+            } else if closed {
                 GenomeFile::VERSION_V2
             } else {
                 GenomeFile::VERSION
@@ -123,6 +143,7 @@ impl From<&Genome> for GenomeJson {
             oscillator: [w11, w12, w21, w22],
             neurons,
             feedback: closed.then_some(g.feedback().weights),
+            entrainment: entrained.then_some(g.entrainment().weights),
         }
     }
 }
@@ -136,8 +157,11 @@ impl TryFrom<GenomeJson> for Genome {
         if GenomeFile::len_of_version(j.version).is_none() {
             return Err(JsonError::UnsupportedVersion(j.version));
         }
-        if j.feedback.is_some() != (j.version == GenomeFile::VERSION_V2) {
+        if j.feedback.is_some() != (j.version != GenomeFile::VERSION) {
             return Err(JsonError::FeedbackVersion(j.version));
+        }
+        if j.entrainment.is_some() != (j.version == GenomeFile::VERSION_V3) {
+            return Err(JsonError::EntrainmentVersion(j.version));
         }
         let mut genes = [0.0f32; GENOME_LEN];
         genes[..4].copy_from_slice(&j.oscillator);
@@ -146,10 +170,16 @@ impl TryFrom<GenomeJson> for Genome {
         }
         let g = Genome::new(genes, j.layout_id, j.backend, j.net_rate_hz)
             .map_err(|e| JsonError::Invalid(e.into()))?;
-        match j.feedback {
-            None => Ok(g),
+        let g = match j.feedback {
+            None => g,
             Some(weights) => g
                 .with_feedback(Feedback { weights })
+                .map_err(|e| JsonError::Invalid(e.into()))?,
+        };
+        match j.entrainment {
+            None => Ok(g),
+            Some(weights) => g
+                .with_entrainment(Entrainment { weights })
                 .map_err(|e| JsonError::Invalid(e.into())),
         }
     }

@@ -248,6 +248,91 @@ impl Default for Feedback {
     }
 }
 
+/// Number of inputs the oscillator can weigh ([`Entrainment`]).
+pub const OSCILLATOR_INPUTS: usize = 5;
+
+/// The names of the oscillator's inputs, in order ([`odd_inputs`]).
+pub const OSCILLATOR_INPUT_NAMES: [&str; OSCILLATOR_INPUTS] = [
+    "roll_rate",
+    "yaw_rate",
+    "tilt_roll",
+    "heading_error",
+    "load_left_minus_right",
+];
+
+/// The inputs the oscillator weighs: those that change sign in the mirror image, roll
+/// rate, yaw rate, roll tilt, heading error, and the left foot's load less the right's.
+///
+/// The oscillator is one for both sides (the left side runs on its negated state −a), so
+/// it may only weigh inputs u with u(mirrored x) = −u(x): then the mirror-image robot,
+/// whose oscillator is in state −a, steps to exactly −a' (tanh is odd), and the
+/// sagittal symmetry holds. Pitch rate, pitch tilt and the sum of the loads are even and
+/// stay out. Exact: `x5 − x6` and `x6 − x5` are negatives of each other in IEEE-754.
+pub fn odd_inputs(x: &[f32; SENSOR_INPUTS]) -> [f32; OSCILLATOR_INPUTS] {
+    [x[0], x[2], x[3], x[7], x[5] - x[6]]
+}
+
+/// The evolvable coupling from the sensors into the oscillator (entrainment): the
+/// oscillator steps as `a_i ← tanh(Σ_l ω_il·a_l + Σ_k e_ik·u_k)` with `u` the
+/// [`odd_inputs`], so a sway or a foot contact can speed, slow or shift the rhythm.
+/// `weights[i][k]` is what oscillator neuron i adds per unit of input k.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Entrainment {
+    /// `weights[oscillator neuron][odd input]`.
+    pub weights: [[f32; OSCILLATOR_INPUTS]; 2],
+}
+
+impl Entrainment {
+    /// No coupling into the oscillator: it runs as in the open loop.
+    pub const NONE: Entrainment = Entrainment {
+        weights: [[0.0; OSCILLATOR_INPUTS]; 2],
+    };
+
+    /// Number of entrainment genes.
+    pub const LEN: usize = OSCILLATOR_INPUTS * 2;
+
+    /// Whether any weight is not zero. `-0.0` counts as zero.
+    pub fn is_active(&self) -> bool {
+        self.weights.iter().flatten().any(|w| *w != 0.0)
+    }
+
+    /// The weights flattened neuron by neuron: `[e0_0 .. e0_4, e1_0 .. e1_4]`.
+    pub fn flat(&self) -> [f32; Entrainment::LEN] {
+        let mut out = [0.0; Entrainment::LEN];
+        for (o, w) in out.iter_mut().zip(self.weights.iter().flatten()) {
+            *o = *w;
+        }
+        out
+    }
+
+    /// The inverse of [`Entrainment::flat`].
+    pub fn from_flat(flat: &[f32; Entrainment::LEN]) -> Entrainment {
+        let mut e = Entrainment::NONE;
+        for (w, x) in e.weights.iter_mut().flatten().zip(flat.iter()) {
+            *w = *x;
+        }
+        e
+    }
+
+    /// What oscillator neuron `i` adds to its sum for the odd inputs `u`, in input order.
+    pub fn drive(&self, i: usize, u: &[f32; OSCILLATOR_INPUTS]) -> f32 {
+        let Some(row) = self.weights.get(i) else {
+            return 0.0;
+        };
+        let mut sum = 0.0f32;
+        for (w, x) in row.iter().zip(u.iter()) {
+            sum += w * x;
+        }
+        sum
+    }
+}
+
+impl Default for Entrainment {
+    fn default() -> Self {
+        Entrainment::NONE
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -317,6 +402,23 @@ mod tests {
         assert_eq!(m[6], x[5]);
         assert_eq!(m[1], x[1]);
         assert_eq!(m[0], -x[0]);
+    }
+
+    #[test]
+    fn the_oscillators_inputs_change_sign_in_the_mirror() {
+        let x = [0.1, -0.2, 0.3, -0.4, 1e-30, 0.5, -0.7, 3.0];
+        let u = odd_inputs(&x);
+        let m = odd_inputs(&mirrored(&x));
+        assert_eq!(u.map(|v| (-v).to_bits()), m.map(f32::to_bits));
+        assert_eq!(u[4], x[5] - x[6]);
+        let mut e = Entrainment::NONE;
+        assert!(!e.is_active());
+        e.weights[1][4] = 0.5;
+        assert!(e.is_active());
+        assert_eq!(Entrainment::from_flat(&e.flat()), e);
+        assert_eq!(e.flat()[OSCILLATOR_INPUTS + 4], 0.5);
+        assert_eq!(e.drive(1, &u), 0.5 * u[4]);
+        assert_eq!(e.drive(2, &u), 0.0);
     }
 
     #[test]

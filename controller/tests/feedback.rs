@@ -2,8 +2,8 @@
 //! unchanged, bit for bit; the mirror-image robot gets the mirror-image gait.
 
 use controller::{
-    BIOLOID_19, BioloidController, Feedback, Genome, GenomeFile, MathBackend, SENSOR_INPUTS,
-    Sensors,
+    BIOLOID_19, BioloidController, Entrainment, Feedback, Genome, GenomeFile, MathBackend,
+    OSCILLATOR_INPUTS, SENSOR_INPUTS, Sensors,
 };
 
 /// A controller computing with libm, the backend the committed genomes were evolved with,
@@ -78,9 +78,62 @@ fn zero_coupling_weights_give_exactly_the_open_loop_targets() {
     assert!(differs > 190, "{differs}");
 }
 
+/// The closed-loop genome with its oscillator weighing the sensors too (version 3).
+fn entrained_genome() -> Genome {
+    let mut e = Entrainment::NONE;
+    for (i, row) in e.weights.iter_mut().enumerate() {
+        for (k, w) in row.iter_mut().enumerate() {
+            *w = ((i * OSCILLATOR_INPUTS + k) as f32 * 0.61 + 0.3).cos() * 0.2;
+        }
+    }
+    closed_loop_genome().with_entrainment(e).unwrap()
+}
+
+#[test]
+fn zero_entrainment_weights_step_the_oscillator_exactly_as_the_open_loop() {
+    let g = entrained_genome();
+    let plain = closed_loop_genome();
+    assert_eq!(g.with_entrainment(Entrainment::NONE).unwrap(), plain);
+    let mut a = controller(&plain);
+    let mut b = controller(&g);
+    let mut differs = 0;
+    for t in 0..200 {
+        a.step_with(&readings(t));
+        b.step_with(&readings(t));
+        differs += usize::from(a.activation() != b.activation());
+    }
+    // With its entrainment on, the oscillator feels the sensors.
+    assert!(differs > 190, "{differs}");
+    // Entrainment alone makes a closed-loop genome, which reads its sensors.
+    let only = committed("walker.json")
+        .with_entrainment(*g.entrainment())
+        .unwrap();
+    assert!(only.is_closed_loop() && only.is_entrained());
+    assert!(controller(&only).is_closed_loop());
+    let mut open = controller(&committed("walker.json"));
+    let mut c = controller(&only);
+    let mut moved = 0;
+    for t in 0..50 {
+        let x = *open.step();
+        let y = *c.step_with(&readings(t));
+        moved += usize::from(x != y);
+    }
+    assert!(moved > 40, "{moved}");
+}
+
 #[test]
 fn mirrored_inputs_give_mirrored_outputs() {
-    let g = closed_loop_genome();
+    mirrored_inputs_give_mirrored_outputs_for(closed_loop_genome());
+}
+
+#[test]
+fn with_entrainment_mirrored_inputs_still_give_mirrored_outputs() {
+    // The oscillator weighs only the inputs that change sign in the mirror, so the
+    // mirror robot's oscillator stays at −a, bit for bit.
+    mirrored_inputs_give_mirrored_outputs_for(entrained_genome());
+}
+
+fn mirrored_inputs_give_mirrored_outputs_for(g: Genome) {
     let mut right = controller(&g);
     let mut mirror = controller(&g);
     // The mirror robot: the oscillator half a period on (−a) and mirrored readings.
@@ -100,6 +153,12 @@ fn mirrored_inputs_give_mirrored_outputs() {
             mirror.outputs().map(f32::to_bits),
             "step {t}"
         );
+        let (a, m) = (right.activation(), mirror.activation());
+        assert_eq!(
+            [-a[0], -a[1]].map(f32::to_bits),
+            m.map(f32::to_bits),
+            "step {t}"
+        );
     }
 }
 
@@ -110,6 +169,28 @@ fn closed_loop_genomes_round_trip_through_both_file_forms() {
     assert_eq!(bin.len(), GenomeFile::LEN_V2);
     assert_eq!(Genome::from_file_bytes(&bin).unwrap(), g);
     assert_eq!(Genome::from_json(&g.to_json()).unwrap(), g);
+    let e = entrained_genome();
+    let bin = GenomeFile::emit(&e);
+    assert_eq!(bin.len(), GenomeFile::LEN_V3);
+    assert_eq!(Genome::from_file_bytes(&bin).unwrap(), e);
+    let json = e.to_json();
+    assert!(
+        json.contains("\"version\": 3") && json.contains("entrainment"),
+        "{json}"
+    );
+    assert_eq!(Genome::from_json(&json).unwrap(), e);
+    // A version 2 document cannot carry entrainment weights, nor a version 3 lack them.
+    let as_v2 = json.replace("\"version\": 3", "\"version\": 2");
+    let err = Genome::from_json(&as_v2).unwrap_err().to_string();
+    assert!(err.contains("entrainment"), "{err}");
+    let v3_without = g.to_json().replace("\"version\": 2", "\"version\": 3");
+    let err = Genome::from_json(&v3_without).unwrap_err().to_string();
+    assert!(err.contains("entrainment"), "{err}");
+    // A bad weight is named by its gene.
+    let mut bad = *e.entrainment();
+    bad.weights[1][2] = f32::NAN;
+    let err = e.with_entrainment(bad).unwrap_err().to_string();
+    assert!(err.contains("gene 121 (e1_tilt_roll)"), "{err}");
 }
 
 #[test]

@@ -108,12 +108,18 @@ pub struct SearchConfig {
     /// start at zero, the open-loop gait, unless `start` has 114 genes. The episodes then
     /// read the simulated IMU and ankle loads, with the sensor noise of `fitness.noise`.
     pub feedback: bool,
+    /// Entrainment (needs `feedback`): evolve the 10 weights from the sensors into the
+    /// oscillator too (`controller::Entrainment`), 124 genes in all; they start at zero
+    /// unless `start` has 124 genes, with `cmaes.feedback_scale` as their spread.
+    pub entrainment: bool,
 }
 
 impl SearchConfig {
-    /// Genes of a searched genome: 34, or 114 with `feedback`.
+    /// Genes of a searched genome: 34, 114 with `feedback`, 124 with `entrainment` too.
     pub fn genes(&self) -> usize {
-        if self.feedback {
+        if self.entrainment {
+            crate::job::ENTRAINED_LEN
+        } else if self.feedback {
             crate::job::CLOSED_LOOP_LEN
         } else {
             controller::GENOME_LEN
@@ -156,6 +162,10 @@ pub struct CmaesConfig {
     /// or 1 rad, and a neuron's whole output range is ±1, so the coupling needs smaller
     /// steps than the gait.
     pub feedback_scale: f64,
+    /// Relative initial spread of the 10 entrainment weights (`search.entrainment`)
+    /// against the neuron genes. On `fast-walker-5.json` a single weight of 0.03 changes
+    /// the walk, 0.1 topples it on some seeds and 0.3 on most (`docs/experiments.md`).
+    pub entrainment_scale: f64,
     /// IPOP restarts allowed (each doubles the population).
     pub max_restarts: u32,
     /// Restart when σ·max(√diag C) falls below this.
@@ -320,6 +330,7 @@ impl Default for SearchConfig {
             problem: ProblemKind::Walk,
             start: None,
             feedback: false,
+            entrainment: false,
         }
     }
 }
@@ -344,6 +355,7 @@ impl Default for CmaesConfig {
             sigma0: 0.1,
             oscillator_scale: 0.1,
             feedback_scale: 0.3,
+            entrainment_scale: 0.3,
             max_restarts: 0,
             tol_x: 1e-9,
             stagnation_generations: 100,
@@ -555,6 +567,12 @@ impl Config {
             100.0,
         )?;
         check_f64(
+            "cmaes.entrainment_scale",
+            self.cmaes.entrainment_scale,
+            1e-6,
+            100.0,
+        )?;
+        check_f64(
             "cmaes.feedback_scale",
             self.cmaes.feedback_scale,
             1e-6,
@@ -651,6 +669,14 @@ impl Config {
             0.0,
             180.0,
         )?;
+        if self.search.entrainment && !self.search.feedback {
+            return Err(range(
+                "search.entrainment",
+                "feeds the sensors into the oscillator of a closed-loop genome: set \
+                 search.feedback = true too"
+                    .to_owned(),
+            ));
+        }
         if self.fitness.heading_step_deg > 0.0 && !self.search.feedback {
             return Err(range(
                 "fitness.heading_step_deg",
@@ -672,8 +698,14 @@ impl Config {
         )?;
         if let Some(start) = &self.search.start {
             let open = controller::GENOME_LEN;
-            if start.len() != open && start.len() != self.search.genes() {
-                let want = if self.search.feedback {
+            let closed = crate::job::CLOSED_LOOP_LEN;
+            let fits = start.len() == open
+                || start.len() == self.search.genes()
+                || (self.search.entrainment && start.len() == closed);
+            if !fits {
+                let want = if self.search.entrainment {
+                    format!("{open}, {closed} or {}", self.search.genes())
+                } else if self.search.feedback {
                     format!("{open} or {}", self.search.genes())
                 } else {
                     format!("{open} (114 with search.feedback = true)")
@@ -812,6 +844,7 @@ population = 16        # genomes per generation (CMA-ES: initial lambda)
 problem = "walk"       # "walk" (the simulated Bioloid), or test functions "sphere", "rosenbrock"
 feedback = false       # closed loop: evolve the 80 sensor-coupling weights too (114 genes),
                        # from zero (the open-loop gait); the episodes read the simulated IMU
+entrainment = false    # with feedback: the sensors reach the oscillator too (124 genes)
 # start = [...]        # the genes to start from (evolve --from G.json writes it)
 
 [ga]
@@ -827,6 +860,7 @@ min_sigma = 1e-6       # lower bound of the step
 sigma0 = 0.1                 # initial step size
 oscillator_scale = 0.1       # initial spread of the 4 oscillator weights relative to the rest
 feedback_scale = 0.3         # initial spread of the 80 coupling weights (search.feedback)
+entrainment_scale = 0.3      # initial spread of the 10 entrainment weights (search.entrainment)
 max_restarts = 0             # IPOP restarts (each doubles the population)
 tol_x = 1e-9                 # restart when the search distribution is this narrow
 stagnation_generations = 100 # restart when the median fitness stopped rising over this many generations

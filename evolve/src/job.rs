@@ -7,7 +7,7 @@
 //! episode index) by [`derive_seed`], so a result never depends on which thread, process
 //! or node ran it, nor in which order.
 
-use controller::{BIOLOID_19, Feedback, GENOME_LEN, Genome};
+use controller::{BIOLOID_19, Entrainment, Feedback, GENOME_LEN, Genome};
 use serde::{Deserialize, Serialize};
 
 use crate::mpi_error::MpiError;
@@ -106,29 +106,39 @@ pub trait Evaluator {
 /// weights neuron by neuron ([`Feedback::flat`]).
 pub const CLOSED_LOOP_LEN: usize = GENOME_LEN + Feedback::LEN;
 
+/// Genes of a search with entrainment (`search.entrainment`): the closed-loop genes, then
+/// the 10 weights from the sensors into the oscillator ([`Entrainment::flat`]).
+pub const ENTRAINED_LEN: usize = CLOSED_LOOP_LEN + Entrainment::LEN;
+
 /// The genes as a Bioloid genome (native backend, 10 Hz): 34 genes make an open-loop
-/// genome, [`CLOSED_LOOP_LEN`] a closed-loop one. `None` for another count or invalid
-/// genes.
+/// genome, [`CLOSED_LOOP_LEN`] a closed-loop one, [`ENTRAINED_LEN`] one whose oscillator
+/// weighs the sensors too. `None` for another count or invalid genes.
 pub fn genome_of(genes: &[f32]) -> Option<Genome> {
     let open: [f32; GENOME_LEN] = genes.get(..GENOME_LEN)?.try_into().ok()?;
     let genome = Genome::for_layout(open, &BIOLOID_19).ok()?;
     match genes.len() {
         GENOME_LEN => Some(genome),
-        CLOSED_LOOP_LEN => {
-            let flat: &[f32; Feedback::LEN] = genes[GENOME_LEN..].try_into().ok()?;
-            genome.with_feedback(Feedback::from_flat(flat)).ok()
+        CLOSED_LOOP_LEN | ENTRAINED_LEN => {
+            let flat: &[f32; Feedback::LEN] = genes[GENOME_LEN..CLOSED_LOOP_LEN].try_into().ok()?;
+            let genome = genome.with_feedback(Feedback::from_flat(flat)).ok()?;
+            if genes.len() == CLOSED_LOOP_LEN {
+                return Some(genome);
+            }
+            let flat: &[f32; Entrainment::LEN] = genes[CLOSED_LOOP_LEN..].try_into().ok()?;
+            genome.with_entrainment(Entrainment::from_flat(flat)).ok()
         }
         _ => None,
     }
 }
 
-/// The search genes of a genome: its 34 genes, and its coupling weights too when
-/// `closed_loop` (zeros for an open-loop genome: the open-loop gait).
-pub fn genes_of(genome: &Genome, closed_loop: bool) -> Vec<f32> {
+/// The first `count` search genes of a genome ([`crate::config::SearchConfig::genes`]):
+/// its 34 genes, then its coupling weights, then its entrainment weights (zeros where the
+/// genome has none: the open loop). A count past [`ENTRAINED_LEN`] gives all of them.
+pub fn genes_of(genome: &Genome, count: usize) -> Vec<f32> {
     let mut genes = genome.genes().to_vec();
-    if closed_loop {
-        genes.extend_from_slice(&genome.feedback().flat());
-    }
+    genes.extend_from_slice(&genome.feedback().flat());
+    genes.extend_from_slice(&genome.entrainment().flat());
+    genes.truncate(count);
     genes
 }
 
@@ -164,9 +174,9 @@ mod tests {
     #[test]
     fn genes_make_open_and_closed_loop_genomes() {
         let walker = Genome::from_json(include_str!("../examples/walker.json")).unwrap();
-        let open = genes_of(&walker, false);
+        let open = genes_of(&walker, GENOME_LEN);
         assert_eq!(genome_of(&open), Some(walker));
-        let mut closed = genes_of(&walker, true);
+        let mut closed = genes_of(&walker, CLOSED_LOOP_LEN);
         assert_eq!(closed.len(), CLOSED_LOOP_LEN);
         // Zero coupling is the open-loop genome itself.
         assert_eq!(genome_of(&closed), Some(walker));
@@ -174,7 +184,20 @@ mod tests {
         let g = genome_of(&closed).unwrap();
         assert!(g.is_closed_loop());
         assert_eq!(g.feedback().weights[3][5], 0.25);
-        assert_eq!(genes_of(&g, true), closed);
+        assert_eq!(genes_of(&g, CLOSED_LOOP_LEN), closed);
+        let mut entrained = genes_of(&g, ENTRAINED_LEN);
+        assert_eq!(entrained.len(), ENTRAINED_LEN);
+        assert_eq!(
+            genome_of(&entrained),
+            Some(g),
+            "zero entrainment: the closed loop"
+        );
+        entrained[CLOSED_LOOP_LEN + 7] = -0.5;
+        let e = genome_of(&entrained).unwrap();
+        assert!(e.is_entrained());
+        assert_eq!(e.entrainment().weights[1][2], -0.5);
+        assert_eq!(e.feedback(), g.feedback());
+        assert_eq!(genes_of(&e, ENTRAINED_LEN), entrained);
         assert_eq!(genome_of(&closed[..40]), None);
         closed[GENOME_LEN] = f32::NAN;
         assert_eq!(genome_of(&closed), None);

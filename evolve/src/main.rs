@@ -72,6 +72,10 @@ struct Args {
     /// 34 genes, from zero, the open-loop gait of --from or of the start.
     #[arg(long, conflicts_with = "resume")]
     feedback: bool,
+    /// Entrainment (search.entrainment = true, implies --feedback): the sensors reach the
+    /// oscillator too, through 10 more weights (124 genes), from zero or --from's.
+    #[arg(long, conflicts_with = "resume")]
+    entrainment: bool,
     /// Override run.threads (0 = one per core). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
@@ -213,8 +217,11 @@ fn open_run(args: &Args) -> Result<Run> {
     if args.no_validate {
         config.validate.enabled = false;
     }
-    if args.feedback {
+    if args.feedback || args.entrainment {
         config.search.feedback = true;
+    }
+    if args.entrainment {
+        config.search.entrainment = true;
     }
     if let Some(path) = &args.from {
         let bytes = std::fs::read(path)
@@ -228,7 +235,14 @@ fn open_run(args: &Args) -> Result<Run> {
                 path.display()
             );
         }
-        let genes = evolve::job::genes_of(&g, config.search.feedback);
+        if g.is_entrained() && !config.search.entrainment {
+            bail!(
+                "--from {}: its oscillator weighs the sensors (entrainment), but this search \
+                 does not evolve those weights: add --entrainment (search.entrainment = true)",
+                path.display()
+            );
+        }
+        let genes = evolve::job::genes_of(&g, config.search.genes());
         config.search.start = Some(genes.iter().map(|v| f64::from(*v)).collect());
     }
     config.validate().context("command-line overrides")?;

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::cmaes::{Cmaes, CmaesSettings};
 use crate::config::{Config, ProblemKind, StrategyKind};
 use crate::ga::Ga;
-use crate::job::derive_seed;
+use crate::job::{CLOSED_LOOP_LEN, derive_seed};
 
 /// Stream tags, so that the initial population and each generation's sampling draw
 /// from unrelated random streams of the one run seed.
@@ -79,7 +79,8 @@ impl Search {
                     .map(|k| match k {
                         0..4 => osc,
                         k if k < GENOME_LEN => 1.0,
-                        _ => config.cmaes.feedback_scale,
+                        k if k < CLOSED_LOOP_LEN => config.cmaes.feedback_scale,
+                        _ => config.cmaes.entrainment_scale,
                     })
                     .collect();
                 Search::Cmaes(Box::new(Cmaes::new(CmaesSettings {

@@ -803,8 +803,8 @@ fn a_closed_loop_run_evolves_the_coupling_around_the_open_loop_gait() {
         falls_only: false,
     };
     let ev = LocalEvaluator::new(Problem::from_config(&config), 1).unwrap();
-    let closed = evolve::job::genes_of(&g, true);
-    let open = evolve::job::genes_of(&g, false);
+    let closed = evolve::job::genes_of(&g, evolve::job::CLOSED_LOOP_LEN);
+    let open = evolve::job::genes_of(&g, controller::GENOME_LEN);
     let o = ev.evaluate(&[job(closed), job(open)]).unwrap();
     assert_ne!(o[0].fitness, o[1].fitness, "{o:?}");
 
@@ -825,6 +825,61 @@ fn a_closed_loop_run_evolves_the_coupling_around_the_open_loop_gait() {
     let mut steering = config.clone();
     steering.fitness.heading_step_deg = 30.0;
     steering.validate().unwrap();
+}
+
+#[test]
+fn an_entrained_run_evolves_the_oscillators_weights_too() {
+    let walker = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+    let mut config = tiny_walk(StrategyKind::Cmaes);
+    config.search.feedback = true;
+    config.search.entrainment = true;
+    config.search.start = Some(walker.genes().iter().map(|v| f64::from(*v)).collect());
+    config.cmaes.sigma0 = 0.005;
+    config.run.generations = 2;
+    config.validate.enabled = false;
+    let tmp = tempfile::tempdir().unwrap();
+    run_to_end(&tmp.path().join("t1"), config.clone(), 1);
+    run_to_end(&tmp.path().join("t2"), config.clone(), 2);
+    let a = reproducible(&tmp.path().join("t1"));
+    assert_eq!(a, reproducible(&tmp.path().join("t2")), "1 vs 2 threads");
+    let best = a.best.as_ref().or(a.hall.first()).unwrap();
+    assert_eq!(best.genes.len(), evolve::job::ENTRAINED_LEN);
+    // best.bin is format version 3: output coupling and entrainment.
+    let bytes = std::fs::read(tmp.path().join("t1/best.bin")).unwrap();
+    let g = controller::GenomeFile::parse(&bytes).unwrap();
+    assert!(g.is_entrained() && g.feedback().is_active());
+    assert_eq!(u16::from_le_bytes([bytes[4], bytes[5]]), 3);
+    // The entrainment matters: the same episode without it walks differently.
+    let job = |genes: Vec<f32>| Job {
+        genes,
+        seed: 3,
+        episode_s: 3.0,
+        quiet: false,
+        falls_only: false,
+    };
+    let ev = LocalEvaluator::new(Problem::from_config(&config), 1).unwrap();
+    let entrained = evolve::job::genes_of(&g, evolve::job::ENTRAINED_LEN);
+    let mut plain = entrained.clone();
+    plain[evolve::job::CLOSED_LOOP_LEN..].fill(0.0);
+    let o = ev.evaluate(&[job(entrained), job(plain)]).unwrap();
+    assert_ne!(o[0].fitness, o[1].fitness, "{o:?}");
+    // Entrainment without the closed loop is refused, naming both keys.
+    let mut alone = config.clone();
+    alone.search.feedback = false;
+    alone.search.start = None;
+    let e = alone.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("search.entrainment") && e.contains("search.feedback"),
+        "{e}"
+    );
+    // A closed-loop (114-gene) start is padded with zero entrainment weights.
+    let mut from_closed = config.clone();
+    from_closed.search.start = Some(vec![0.0; evolve::job::CLOSED_LOOP_LEN]);
+    from_closed.validate().unwrap();
+    assert_eq!(
+        evolve::search::start_of(&from_closed).len(),
+        evolve::job::ENTRAINED_LEN
+    );
 }
 
 #[test]
@@ -887,7 +942,7 @@ fn feedback_from_an_open_loop_genome_starts_at_zero_coupling() {
         Config::from_toml(&std::fs::read_to_string(runs.join("again/config.toml")).unwrap())
             .unwrap();
     let g = controller::GenomeFile::parse(&bytes).unwrap();
-    let want: Vec<f64> = evolve::job::genes_of(&g, true)
+    let want: Vec<f64> = evolve::job::genes_of(&g, evolve::job::CLOSED_LOOP_LEN)
         .iter()
         .map(|v| f64::from(*v))
         .collect();

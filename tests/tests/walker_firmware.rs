@@ -20,7 +20,8 @@ use std::thread;
 use std::time::Duration;
 
 use controller::{
-    BIOLOID_19, BIOLOID_JOINTS, BioloidController, Feedback, Genome, Joint, SENSOR_INPUTS, Sensors,
+    BIOLOID_19, BIOLOID_JOINTS, BioloidController, Entrainment, Feedback, Genome, Joint,
+    OSCILLATOR_INPUTS, SENSOR_INPUTS, Sensors,
 };
 use servo_bus::imu::{self, ImuReading};
 use servo_bus::virtual_bus::{ControlTable, LinearPlant, VirtualBus};
@@ -322,8 +323,9 @@ fn goals_on_the_wire_from_qemu_are_the_hosts_bit_for_bit() {
     println!("121 goal packets x 19 servos: Cortex-M3 (QEMU lm3s6965evb) == host, bit for bit");
 }
 
-/// The golden gait with every coupling weight set (as controller/tests/feedback.rs builds
-/// one): a genome that feels every input.
+/// The golden gait with every coupling weight and every entrainment weight set (as
+/// controller/tests/feedback.rs builds them): a genome (format version 3) that feels every
+/// input in its output neurons and in its oscillator.
 fn closed_loop_genome() -> Genome {
     let mut f = Feedback::NONE;
     for (j, row) in f.weights.iter_mut().enumerate() {
@@ -331,8 +333,15 @@ fn closed_loop_genome() -> Genome {
             *w = ((j * SENSOR_INPUTS + k) as f32 * 0.37).sin() * 0.8;
         }
     }
+    let mut e = Entrainment::NONE;
+    for (i, row) in e.weights.iter_mut().enumerate() {
+        for (k, w) in row.iter_mut().enumerate() {
+            *w = ((i * OSCILLATOR_INPUTS + k) as f32 * 0.61 + 0.3).cos() * 0.2;
+        }
+    }
     golden_genome()
         .with_feedback(f)
+        .and_then(|g| g.with_entrainment(e))
         .expect("a closed-loop genome")
 }
 
