@@ -1,6 +1,7 @@
 //! What one net update of the controller costs on a Cortex-M3 (no FPU: every f32
 //! operation and `tanh` is software): `step()` of an open-loop genome and `step_with()`
-//! of a closed-loop one (the golden genome with every coupling weight set), each timed
+//! of a closed-loop one (the golden genome with every coupling weight set) and of an
+//! entrained one (every entrainment weight set too), each timed
 //! over many updates with SysTick counting down from its 24-bit maximum, interrupts off.
 //!
 //! Meant for QEMU with `-icount shift=0`, where the virtual clock advances by a fixed
@@ -21,7 +22,7 @@
 #![no_std]
 #![no_main]
 
-use controller::{BIOLOID_19, BioloidController, Feedback, GenomeFile, Sensors};
+use controller::{BIOLOID_19, BioloidController, Entrainment, Feedback, GenomeFile, Sensors};
 use core::fmt::Write;
 use cortex_m::peripheral::{SYST, syst::SystClkSource};
 use cortex_m_rt::entry;
@@ -58,6 +59,15 @@ fn main() -> ! {
     let Ok(closed) = open.with_feedback(fb) else {
         exit(false)
     };
+    let mut en = Entrainment::NONE;
+    for (i, row) in en.weights.iter_mut().enumerate() {
+        for (k, w) in row.iter_mut().enumerate() {
+            *w = 0.01 * (1 + i + k) as f32;
+        }
+    }
+    let Ok(entrained) = closed.with_entrainment(en) else {
+        exit(false)
+    };
     let syst = &mut core.SYST;
     syst.set_clock_source(SystClkSource::Core);
     syst.set_reload(MAX);
@@ -84,6 +94,7 @@ fn main() -> ! {
     for (name, genome) in [
         ("open loop, step()", &open),
         ("closed loop, step_with()", &closed),
+        ("closed loop with entrainment, step_with()", &entrained),
     ] {
         let Ok(mut c) = BioloidController::new(genome, &BIOLOID_19) else {
             exit(false)
