@@ -331,25 +331,29 @@ impl Genome {
 ///
 /// Little-endian, fixed layout. Version 1 ([`GenomeFile::LEN`] = 156 bytes) is an
 /// open-loop genome; version 2 ([`GenomeFile::LEN_V2`] = 476 bytes) adds the sensor
-/// coupling weights. An open-loop genome is always written as version 1, so every file
-/// written before version 2 existed is still written the same, byte for byte.
+/// coupling weights; version 3 ([`GenomeFile::LEN_V3`] = 516 bytes) adds the entrainment
+/// weights after them. A genome is always written in the lowest version that holds it, so
+/// every file written before version 2 or 3 existed is still written the same, byte for
+/// byte.
 ///
 /// | Offset | Size | Field |
 /// |---|---|---|
 /// | 0 | 4 | magic `SO2G` |
-/// | 4 | 2 | format version, `1` or `2` |
+/// | 4 | 2 | format version, `1`, `2` or `3` |
 /// | 6 | 1 | math backend (1 = libm, 2 = micromath) |
 /// | 7 | 1 | reserved, 0 |
 /// | 8 | 4 | layout identifier ([`JointLayout::fingerprint`]) |
 /// | 12 | 4 | net update rate, Hz, f32 |
 /// | 16 | 136 | the 34 genes, f32 |
 /// | 152 | 4 | version 1: CRC-32 (ISO-HDLC, as zlib) of bytes 0..152 |
-/// | 152 | 320 | version 2: the 80 coupling weights, f32, neuron by neuron ([`Feedback::flat`]) |
+/// | 152 | 320 | versions 2 and 3: the 80 coupling weights, f32, neuron by neuron ([`Feedback::flat`]) |
 /// | 472 | 4 | version 2: CRC-32 of bytes 0..472 |
+/// | 472 | 40 | version 3: the 10 entrainment weights, f32 ([`Entrainment::flat`]) |
+/// | 512 | 4 | version 3: CRC-32 of bytes 0..512 |
 pub struct GenomeFile;
 
-/// The bytes of a binary genome file: [`GenomeFile::LEN`] or [`GenomeFile::LEN_V2`] of
-/// them. Dereferences to `[u8]`.
+/// The bytes of a binary genome file: [`GenomeFile::LEN`], [`GenomeFile::LEN_V2`] or
+/// [`GenomeFile::LEN_V3`] of them. Dereferences to `[u8]`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct GenomeBytes {
     buf: [u8; GenomeFile::LEN_V3],
