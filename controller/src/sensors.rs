@@ -208,34 +208,54 @@ impl Feedback {
 
     /// Whether any weight is not zero (a closed-loop genome). `-0.0` counts as zero.
     pub fn is_active(&self) -> bool {
-        self.weights.iter().flatten().any(|w| *w != 0.0)
+        weights::any_nonzero(&self.weights)
     }
 
     /// The weights flattened neuron by neuron: `[c0_0 .. c0_7, c1_0, ..]`.
     pub fn flat(&self) -> [f32; Feedback::LEN] {
         let mut out = [0.0; Feedback::LEN];
-        for (o, w) in out.iter_mut().zip(self.weights.iter().flatten()) {
-            *o = *w;
-        }
+        weights::flatten(&self.weights, &mut out);
         out
     }
 
     /// The inverse of [`Feedback::flat`].
     pub fn from_flat(flat: &[f32; Feedback::LEN]) -> Feedback {
         let mut f = Feedback::NONE;
-        for (w, x) in f.weights.iter_mut().flatten().zip(flat.iter()) {
-            *w = *x;
-        }
+        weights::unflatten(flat, &mut f.weights);
         f
     }
 
     /// What neuron `j` adds to its sum for `inputs`, summed in input order.
     pub fn drive(&self, j: usize, inputs: &[f32; SENSOR_INPUTS]) -> f32 {
-        let Some(row) = self.weights.get(j) else {
+        weights::drive(&self.weights, j, inputs)
+    }
+}
+
+/// What the two weight tables ([`Feedback`], [`Entrainment`]) do alike, on rows of `C`.
+mod weights {
+    pub(super) fn any_nonzero<const C: usize>(rows: &[[f32; C]]) -> bool {
+        rows.iter().flatten().any(|w| *w != 0.0)
+    }
+
+    pub(super) fn flatten<const C: usize>(rows: &[[f32; C]], out: &mut [f32]) {
+        for (o, w) in out.iter_mut().zip(rows.iter().flatten()) {
+            *o = *w;
+        }
+    }
+
+    pub(super) fn unflatten<const C: usize>(flat: &[f32], rows: &mut [[f32; C]]) {
+        for (w, x) in rows.iter_mut().flatten().zip(flat.iter()) {
+            *w = *x;
+        }
+    }
+
+    /// Row `j`'s weighted sum of `x`, in input order (0 past the last row).
+    pub(super) fn drive<const C: usize>(rows: &[[f32; C]], j: usize, x: &[f32; C]) -> f32 {
+        let Some(row) = rows.get(j) else {
             return 0.0;
         };
         let mut sum = 0.0f32;
-        for (w, x) in row.iter().zip(inputs.iter()) {
+        for (w, x) in row.iter().zip(x.iter()) {
             sum += w * x;
         }
         sum
@@ -293,37 +313,26 @@ impl Entrainment {
 
     /// Whether any weight is not zero. `-0.0` counts as zero.
     pub fn is_active(&self) -> bool {
-        self.weights.iter().flatten().any(|w| *w != 0.0)
+        weights::any_nonzero(&self.weights)
     }
 
     /// The weights flattened neuron by neuron: `[e0_0 .. e0_4, e1_0 .. e1_4]`.
     pub fn flat(&self) -> [f32; Entrainment::LEN] {
         let mut out = [0.0; Entrainment::LEN];
-        for (o, w) in out.iter_mut().zip(self.weights.iter().flatten()) {
-            *o = *w;
-        }
+        weights::flatten(&self.weights, &mut out);
         out
     }
 
     /// The inverse of [`Entrainment::flat`].
     pub fn from_flat(flat: &[f32; Entrainment::LEN]) -> Entrainment {
         let mut e = Entrainment::NONE;
-        for (w, x) in e.weights.iter_mut().flatten().zip(flat.iter()) {
-            *w = *x;
-        }
+        weights::unflatten(flat, &mut e.weights);
         e
     }
 
     /// What oscillator neuron `i` adds to its sum for the odd inputs `u`, in input order.
     pub fn drive(&self, i: usize, u: &[f32; OSCILLATOR_INPUTS]) -> f32 {
-        let Some(row) = self.weights.get(i) else {
-            return 0.0;
-        };
-        let mut sum = 0.0f32;
-        for (w, x) in row.iter().zip(u.iter()) {
-            sum += w * x;
-        }
-        sum
+        weights::drive(&self.weights, i, u)
     }
 }
 

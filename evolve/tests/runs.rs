@@ -768,11 +768,14 @@ fn from_a_genome_starts_there_and_a_bad_file_is_refused() {
     assert!(!runs.join("bad").exists());
 }
 
-#[test]
-fn a_closed_loop_run_evolves_the_coupling_around_the_open_loop_gait() {
+/// A two-generation closed-loop run (with `entrainment`, the oscillator's weights too)
+/// from the committed walker, at 1 and at 2 threads, which must agree bit for bit and
+/// search `genes` genes. Returns its config, its `best.bin` and the file's version.
+fn closed_loop_run(entrainment: bool, genes: usize) -> (Config, controller::Genome, u16) {
     let walker = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
     let mut config = tiny_walk(StrategyKind::Cmaes);
     config.search.feedback = true;
+    config.search.entrainment = entrainment;
     config.search.start = Some(walker.genes().iter().map(|v| f64::from(*v)).collect());
     config.cmaes.sigma0 = 0.005;
     config.run.generations = 2;
@@ -783,18 +786,15 @@ fn a_closed_loop_run_evolves_the_coupling_around_the_open_loop_gait() {
     let a = reproducible(&tmp.path().join("t1"));
     assert_eq!(a, reproducible(&tmp.path().join("t2")), "1 vs 2 threads");
     let best = a.best.as_ref().or(a.hall.first()).unwrap();
-    assert_eq!(best.genes.len(), evolve::job::CLOSED_LOOP_LEN);
-
-    // best.bin is a closed-loop genome (format version 2) near the walker.
+    assert_eq!(best.genes.len(), genes);
     let bytes = std::fs::read(tmp.path().join("t1/best.bin")).unwrap();
     let g = controller::GenomeFile::parse(&bytes).unwrap();
-    assert!(g.is_closed_loop());
-    assert_eq!(u16::from_le_bytes([bytes[4], bytes[5]]), 2);
-    for (x, w) in g.genes().iter().zip(walker.genes()) {
-        assert!((x - w).abs() < 0.1, "{x} vs {w}");
-    }
+    (config, g, u16::from_le_bytes([bytes[4], bytes[5]]))
+}
 
-    // The coupling matters: the same episode without it walks differently.
+/// The same 3 s noisy episode of `config`'s problem with genes `a` and with `b` ends with
+/// another fitness.
+fn walk_differently(config: &Config, a: Vec<f32>, b: Vec<f32>) {
     let job = |genes: Vec<f32>| Job {
         genes,
         seed: 3,
@@ -802,11 +802,26 @@ fn a_closed_loop_run_evolves_the_coupling_around_the_open_loop_gait() {
         quiet: false,
         falls_only: false,
     };
-    let ev = LocalEvaluator::new(Problem::from_config(&config), 1).unwrap();
+    let ev = LocalEvaluator::new(Problem::from_config(config), 1).unwrap();
+    let o = ev.evaluate(&[job(a), job(b)]).unwrap();
+    assert_ne!(o[0].fitness, o[1].fitness, "{o:?}");
+}
+
+#[test]
+fn a_closed_loop_run_evolves_the_coupling_around_the_open_loop_gait() {
+    let walker = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+    let (config, g, version) = closed_loop_run(false, evolve::job::CLOSED_LOOP_LEN);
+    // best.bin is a closed-loop genome (format version 2) near the walker.
+    assert!(g.is_closed_loop());
+    assert_eq!(version, 2);
+    for (x, w) in g.genes().iter().zip(walker.genes()) {
+        assert!((x - w).abs() < 0.1, "{x} vs {w}");
+    }
+
+    // The coupling matters: the same episode without it walks differently.
     let closed = evolve::job::genes_of(&g, evolve::job::CLOSED_LOOP_LEN);
     let open = evolve::job::genes_of(&g, controller::GENOME_LEN);
-    let o = ev.evaluate(&[job(closed), job(open)]).unwrap();
-    assert_ne!(o[0].fitness, o[1].fitness, "{o:?}");
+    walk_differently(&config, closed, open);
 
     // Without search.feedback a 114-gene start is refused, naming the key.
     let mut open_only = config.clone();
@@ -829,40 +844,15 @@ fn a_closed_loop_run_evolves_the_coupling_around_the_open_loop_gait() {
 
 #[test]
 fn an_entrained_run_evolves_the_oscillators_weights_too() {
-    let walker = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
-    let mut config = tiny_walk(StrategyKind::Cmaes);
-    config.search.feedback = true;
-    config.search.entrainment = true;
-    config.search.start = Some(walker.genes().iter().map(|v| f64::from(*v)).collect());
-    config.cmaes.sigma0 = 0.005;
-    config.run.generations = 2;
-    config.validate.enabled = false;
-    let tmp = tempfile::tempdir().unwrap();
-    run_to_end(&tmp.path().join("t1"), config.clone(), 1);
-    run_to_end(&tmp.path().join("t2"), config.clone(), 2);
-    let a = reproducible(&tmp.path().join("t1"));
-    assert_eq!(a, reproducible(&tmp.path().join("t2")), "1 vs 2 threads");
-    let best = a.best.as_ref().or(a.hall.first()).unwrap();
-    assert_eq!(best.genes.len(), evolve::job::ENTRAINED_LEN);
+    let (config, g, version) = closed_loop_run(true, evolve::job::ENTRAINED_LEN);
     // best.bin is format version 3: output coupling and entrainment.
-    let bytes = std::fs::read(tmp.path().join("t1/best.bin")).unwrap();
-    let g = controller::GenomeFile::parse(&bytes).unwrap();
     assert!(g.is_entrained() && g.feedback().is_active());
-    assert_eq!(u16::from_le_bytes([bytes[4], bytes[5]]), 3);
+    assert_eq!(version, 3);
     // The entrainment matters: the same episode without it walks differently.
-    let job = |genes: Vec<f32>| Job {
-        genes,
-        seed: 3,
-        episode_s: 3.0,
-        quiet: false,
-        falls_only: false,
-    };
-    let ev = LocalEvaluator::new(Problem::from_config(&config), 1).unwrap();
     let entrained = evolve::job::genes_of(&g, evolve::job::ENTRAINED_LEN);
     let mut plain = entrained.clone();
     plain[evolve::job::CLOSED_LOOP_LEN..].fill(0.0);
-    let o = ev.evaluate(&[job(entrained), job(plain)]).unwrap();
-    assert_ne!(o[0].fitness, o[1].fitness, "{o:?}");
+    walk_differently(&config, entrained, plain);
     // Entrainment without the closed loop is refused, naming both keys.
     let mut alone = config.clone();
     alone.search.feedback = false;
