@@ -257,6 +257,14 @@ pub struct FitnessConfig {
     /// progress along the setpoint; its heading for `heading_weight` is taken against the
     /// setpoint. 0: off, the setpoint stays 0. Needs `search.feedback`.
     pub heading_step_deg: f64,
+    /// When the steering step comes, s of run time (0: at a third of the episode).
+    pub heading_step_at_s: f64,
+    /// Steering: a steered episode also ends when its heading is off the setpoint by more
+    /// than this many degrees, from `heading_hold_after_s` after the step on, as the
+    /// steering test asks a heading to be held (0: no limit).
+    pub heading_hold_deg: f64,
+    /// Seconds after the steering step before `heading_hold_deg` applies: the turn's time.
+    pub heading_hold_after_s: f64,
     /// The servo model of every episode: `"ax12"` (the AX-12 model) or `"ideal"` (no
     /// backlash, no torque-speed limit, stiff position control: close to the paper's ODE
     /// model; `backlash_deg` is then ignored). The validation and the transfer matrix use it
@@ -448,6 +456,9 @@ impl Default for FitnessConfig {
             push_scale: 1.0,
             speed_cap_mps: 0.0,
             heading_step_deg: 0.0,
+            heading_step_at_s: 0.0,
+            heading_hold_deg: 0.0,
+            heading_hold_after_s: 10.0,
             servo: sim_harness::ServoModel::Ax12,
             engine: sim_harness::EngineKind::Rapier,
         }
@@ -677,6 +688,31 @@ impl Config {
                     .to_owned(),
             ));
         }
+        check_f64(
+            "fitness.heading_step_at_s",
+            self.fitness.heading_step_at_s,
+            0.0,
+            36_000.0,
+        )?;
+        check_f64(
+            "fitness.heading_hold_deg",
+            self.fitness.heading_hold_deg,
+            0.0,
+            180.0,
+        )?;
+        check_f64(
+            "fitness.heading_hold_after_s",
+            self.fitness.heading_hold_after_s,
+            0.0,
+            36_000.0,
+        )?;
+        if self.fitness.heading_hold_deg > 0.0 && self.fitness.heading_step_deg == 0.0 {
+            return Err(range(
+                "fitness.heading_hold_deg",
+                "holds the heading after a steering step: set fitness.heading_step_deg too"
+                    .to_owned(),
+            ));
+        }
         if self.fitness.heading_step_deg > 0.0 && !self.search.feedback {
             return Err(range(
                 "fitness.heading_step_deg",
@@ -809,6 +845,16 @@ impl Config {
         (0..generation).map(|g| self.generation_cost_s(g)).sum()
     }
 
+    /// The steering episodes `[fitness]` describes (`heading_*`).
+    pub fn steering(&self) -> crate::walk::Steering {
+        crate::walk::Steering {
+            step_deg: self.fitness.heading_step_deg,
+            at_s: self.fitness.heading_step_at_s,
+            hold_deg: self.fitness.heading_hold_deg,
+            hold_after_s: self.fitness.heading_hold_after_s,
+        }
+    }
+
     /// The weight of the final heading in generation `generation`: 0 in the noise-free
     /// generations, then `heading_weight`, grown in linearly over
     /// `episode_ramp_generations` from the first noisy generation (with no noise-free
@@ -896,6 +942,10 @@ speed_cap_mps = 0.0          # noisy generations: an episode's fitness is at mos
 heading_step_deg = 0.0       # steering (needs search.feedback): noisy episodes step the heading
                              # setpoint by +-this at a third, end at a fall only and score the
                              # progress along the setpoint (0: off)
+heading_step_at_s = 0.0      # when the step comes, s (0: at a third of the episode)
+heading_hold_deg = 0.0       # steering: a steered episode also ends when its heading is off the
+                             # setpoint by more than this, heading_hold_after_s after the step on (0: off)
+heading_hold_after_s = 10.0
 servo = "ax12"               # servo model: "ax12", or "ideal" (no backlash, no torque-speed limit,
                              # stiff position control: close to the paper's ODE model)
 engine = "rapier"            # physics engine of the search and the final choice: "rapier", or

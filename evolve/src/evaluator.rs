@@ -18,8 +18,8 @@ pub enum Problem {
         robot: Robot,
         /// Factor on the pushes' force (`fitness.push_scale`).
         push_scale: f64,
-        /// The steering episodes' setpoint step, degrees (`fitness.heading_step_deg`).
-        heading_step_deg: f64,
+        /// The steering episodes (`fitness.heading_*`).
+        steering: crate::walk::Steering,
     },
     /// −Σx².
     Sphere,
@@ -35,7 +35,7 @@ impl Problem {
                 noise: c.fitness.noise,
                 robot: c.robot(),
                 push_scale: c.fitness.push_scale,
-                heading_step_deg: c.fitness.heading_step_deg,
+                steering: c.steering(),
             },
             ProblemKind::Sphere => Problem::Sphere,
             ProblemKind::Rosenbrock => Problem::Rosenbrock,
@@ -50,15 +50,9 @@ impl Problem {
                 noise,
                 robot,
                 push_scale,
-                heading_step_deg,
+                steering,
             } => {
-                return crate::walk::steered_episode(
-                    job,
-                    *noise,
-                    *robot,
-                    *push_scale,
-                    *heading_step_deg,
-                );
+                return crate::walk::steered_episode(job, *noise, *robot, *push_scale, steering);
             }
             Problem::Sphere => -x.iter().map(|v| v * v).sum::<f64>(),
             Problem::Rosenbrock => -rosenbrock(&x),

@@ -53,13 +53,39 @@ pub fn episode(
     robot: Robot,
     push_scale: f64,
 ) -> Result<Outcome, EvalError> {
-    steered_episode(job, noise, robot, push_scale, 0.0)
+    steered_episode(job, noise, robot, push_scale, &Steering::NONE)
 }
 
-/// The heading setpoint step of a steering job (`fitness.heading_step_deg`): `(run time,
-/// degrees)`, ±`step_deg` (the sign from the job's seed) at a third of the episode.
-/// `None` for a quiet job or a step of 0.
-pub fn heading_step(job: &Job, step_deg: f64) -> Option<(f64, f32)> {
+/// The steering episodes of a closed-loop search (`fitness.heading_*`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Steering {
+    /// The setpoint step, degrees (`fitness.heading_step_deg`; 0: no steering).
+    pub step_deg: f64,
+    /// When the step comes, s of run time (`fitness.heading_step_at_s`; 0: at a third of
+    /// the episode).
+    pub at_s: f64,
+    /// The heading to hold after the step: an episode ends when its heading is off the
+    /// setpoint by more than this many degrees (`fitness.heading_hold_deg`; 0: no limit).
+    pub hold_deg: f64,
+    /// How long after the step the hold begins, s (`fitness.heading_hold_after_s`).
+    pub hold_after_s: f64,
+}
+
+impl Steering {
+    /// No steering: the setpoint stays 0.
+    pub const NONE: Steering = Steering {
+        step_deg: 0.0,
+        at_s: 0.0,
+        hold_deg: 0.0,
+        hold_after_s: 0.0,
+    };
+}
+
+/// The heading setpoint step of a steering job: `(run time, degrees)`, ±`step_deg` (the
+/// sign from the job's seed) at `at_s`, or at a third of the episode. `None` for a quiet
+/// job or a step of 0.
+pub fn heading_step(job: &Job, steering: &Steering) -> Option<(f64, f32)> {
+    let step_deg = steering.step_deg;
     if job.quiet || step_deg == 0.0 {
         return None;
     }
@@ -69,19 +95,25 @@ pub fn heading_step(job: &Job, step_deg: f64) -> Option<(f64, f32)> {
     } else {
         -1.0
     };
-    Some((job.episode_s / 3.0, (sign * step_deg) as f32))
+    let at_s = if steering.at_s > 0.0 {
+        steering.at_s
+    } else {
+        job.episode_s / 3.0
+    };
+    Some((at_s, (sign * step_deg) as f32))
 }
 
-/// [`episode`] with a heading setpoint step of `heading_step_deg` ([`heading_step`]; 0:
-/// none). A steered episode ends at a fall only (the path's limits are drawn for the
-/// straight walk) and scores its progress along the setpoint
+/// [`episode`] with a heading setpoint step ([`heading_step`]; none for
+/// [`Steering::NONE`]). A steered episode ends at a fall (the path's limits are drawn for
+/// the straight walk), or with `hold_deg`, at a heading that far off the setpoint from
+/// `hold_after_s` after the step on; it scores its progress along the setpoint
 /// ([`sim_harness::Metrics::progress_m`]); its heading is reported against the setpoint.
 pub fn steered_episode(
     job: &Job,
     noise: NoiseLevel,
     robot: Robot,
     push_scale: f64,
-    heading_step_deg: f64,
+    steering: &Steering,
 ) -> Result<Outcome, EvalError> {
     let genome = match genome_of(&job.genes) {
         Some(g) => g,
@@ -97,10 +129,16 @@ pub fn steered_episode(
         }
     };
     let mut cfg = job_config(job, noise, robot, push_scale);
-    let step = heading_step(job, heading_step_deg);
+    let step = heading_step(job, steering);
     if let Some((at_s, deg)) = step {
         cfg.heading_schedule_deg = vec![(at_s, deg)];
         without_path_limits(&mut cfg);
+        if steering.hold_deg > 0.0 {
+            cfg.heading_hold = Some(sim_harness::HeadingHold {
+                from_s: at_s + steering.hold_after_s,
+                max_off_rad: (steering.hold_deg as f32).to_radians(),
+            });
+        }
     }
     let m = run_episode(&genome, &cfg, job.seed).map_err(EvalError::Sim)?;
     let mut o = outcome(&m);
@@ -415,6 +453,10 @@ pub(crate) mod tests {
     #[test]
     fn a_steered_job_steps_its_setpoint_and_scores_its_progress_along_it() {
         let (genome, job) = walker_job(6.0);
+        let step30 = Steering {
+            step_deg: 30.0,
+            ..Steering::NONE
+        };
         let steps: Vec<_> = (0..40)
             .map(|seed| {
                 heading_step(
@@ -422,7 +464,7 @@ pub(crate) mod tests {
                         seed,
                         ..job.clone()
                     },
-                    30.0,
+                    &step30,
                 )
                 .unwrap()
             })
@@ -430,21 +472,33 @@ pub(crate) mod tests {
         assert!(steps.iter().all(|(at, d)| *at == 2.0 && d.abs() == 30.0));
         let left = steps.iter().filter(|(_, d)| *d > 0.0).count();
         assert!((10..=30).contains(&left), "{left} of 40 to the left");
-        assert_eq!(heading_step(&job, 0.0), None);
+        assert_eq!(heading_step(&job, &Steering::NONE), None);
+        let later = Steering {
+            at_s: 4.5,
+            ..step30
+        };
+        assert_eq!(heading_step(&job, &later).unwrap().0, 4.5);
         let quiet = Job {
             quiet: true,
             ..job.clone()
         };
-        assert_eq!(heading_step(&quiet, 30.0), None);
+        assert_eq!(heading_step(&quiet, &step30), None);
         // Zero step: the plain episode. A step: the open-loop walker walks on as before
         // (it cannot feel the setpoint), but it is scored along the new heading and its
         // heading is taken against it.
         let plain = episode(&job, NoiseLevel::Paper, Robot::default(), 1.0).unwrap();
-        let same = steered_episode(&job, NoiseLevel::Paper, Robot::default(), 1.0, 0.0).unwrap();
+        let same = steered_episode(
+            &job,
+            NoiseLevel::Paper,
+            Robot::default(),
+            1.0,
+            &Steering::NONE,
+        )
+        .unwrap();
         assert_eq!(plain, same);
         let steered =
-            steered_episode(&job, NoiseLevel::Paper, Robot::default(), 1.0, 30.0).unwrap();
-        let (_, deg) = heading_step(&job, 30.0).unwrap();
+            steered_episode(&job, NoiseLevel::Paper, Robot::default(), 1.0, &step30).unwrap();
+        let (_, deg) = heading_step(&job, &step30).unwrap();
         assert_eq!(steered.distance_m, plain.distance_m);
         assert!(
             steered.fitness < plain.distance_m - 0.01,
@@ -452,6 +506,16 @@ pub(crate) mod tests {
         );
         let want = plain.heading_rad - f64::from(deg).to_radians();
         assert!((steered.heading_rad - want).abs() < 1e-9);
+        // With a hold of 10° from 1 s after the step, the open-loop walker, which does
+        // not turn, ends its episode there, neither fallen nor scored as far.
+        let held = Steering {
+            hold_deg: 10.0,
+            hold_after_s: 1.0,
+            ..step30
+        };
+        let h = steered_episode(&job, NoiseLevel::Paper, Robot::default(), 1.0, &held).unwrap();
+        assert!(!h.fell && (h.survived_s - 3.0).abs() < 0.05, "{h:?}");
+        assert!(h.fitness < steered.fitness, "{h:?} {steered:?}");
         let _ = genome;
     }
 

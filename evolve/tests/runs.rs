@@ -599,6 +599,19 @@ fn bad_configs_are_refused_with_the_key_named() {
         ("[fitness]\npush_scale = -0.5\n", "fitness.push_scale"),
         ("[fitness]\nspeed_cap_mps = nan\n", "fitness.speed_cap_mps"),
         ("[fitness]\nspeed_cap_mps = -0.1\n", "fitness.speed_cap_mps"),
+        (
+            "[fitness]\nheading_hold_deg = 10.0\n",
+            "fitness.heading_step_deg",
+        ),
+        (
+            "[fitness]\nheading_hold_after_s = nan\n",
+            "fitness.heading_hold_after_s",
+        ),
+        ("[search]\nentrainment = true\n", "search.entrainment"),
+        (
+            "[cmaes]\nentrainment_scale = 0.0\n",
+            "cmaes.entrainment_scale",
+        ),
     ] {
         let p = tmp.path().join("bad.toml");
         std::fs::write(&p, text).unwrap();

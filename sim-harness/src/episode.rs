@@ -200,6 +200,20 @@ pub struct EpisodeConfig {
     /// The heading setpoint of a closed-loop genome over the run: `(from_s, degrees)`
     /// steps in run time, 0° before the first (counterclockwise seen from above).
     pub heading_schedule_deg: Vec<(f64, f32)>,
+    /// A limit on the heading against the setpoint in force (`None`: none): from its
+    /// `from_s` of run time on, the run ends ([`AbortReason::HeadingDeviation`]) when the
+    /// torso heading is off the setpoint by more than its `max_off_rad`. It is how a
+    /// steering search asks for a heading held after a turn, as the steering test does.
+    pub heading_hold: Option<HeadingHold>,
+}
+
+/// [`EpisodeConfig::heading_hold`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HeadingHold {
+    /// Run time from which the heading is held, s.
+    pub from_s: f64,
+    /// The largest heading off the setpoint allowed, rad.
+    pub max_off_rad: f32,
 }
 
 impl Default for EpisodeConfig {
@@ -211,6 +225,7 @@ impl Default for EpisodeConfig {
             settle_s: 1.0,
             abort: AbortThresholds::default(),
             heading_schedule_deg: Vec::new(),
+            heading_hold: None,
         }
     }
 }
@@ -682,8 +697,22 @@ impl Episode {
     }
 
     fn abort_reason(&self) -> Option<AbortReason> {
-        self.odometry
-            .abort_reason(self.world.as_ref(), &self.cfg.abort)
+        let reason = self
+            .odometry
+            .abort_reason(self.world.as_ref(), &self.cfg.abort);
+        if reason.is_some() || self.phase != Phase::Run {
+            return reason;
+        }
+        let hold = self.cfg.heading_hold?;
+        let t = self.run_step as f64 * f64::from(self.world.dt_s());
+        if t < hold.from_s {
+            return None;
+        }
+        let cdeg = heading_setpoint_cdeg(&self.cfg.heading_schedule_deg, t);
+        let setpoint = controller::sensors::heading_setpoint_rad(cdeg);
+        let (_, q) = self.world.link_pose(self.odometry.torso);
+        let off = controller::sensors::wrap_pi(heading_of(q) - setpoint);
+        (off.abs() > hold.max_off_rad).then_some(AbortReason::HeadingDeviation)
     }
 
     /// Steps until the run ends; returns the metrics.
@@ -1025,6 +1054,40 @@ fn next_push(rng: &mut ChaCha8Rng, mean_s: f32, dt: f64, min_steps: u64) -> u64 
 #[cfg(test)]
 mod tests {
     use super::{AbortReason, EpisodeConfig, NoiseConfig, NoiseLevel, heading_of, run_episode};
+
+    #[test]
+    fn a_heading_hold_ends_a_run_that_does_not_turn_to_the_setpoint() {
+        let genome =
+            controller::Genome::from_json(include_str!("../../evolve/examples/walker.json"))
+                .unwrap();
+        let mut cfg = EpisodeConfig::with_noise(NoiseLevel::None);
+        cfg.duration_s = 6.0;
+        cfg.abort.max_heading_rad = f32::INFINITY;
+        cfg.abort.max_lateral_m = f32::INFINITY;
+        let free = run_episode(&genome, &cfg, 1).unwrap();
+        assert_eq!(free.aborted, None, "{free:?}");
+        // Held at the setpoint 0° with room: the same run.
+        cfg.heading_hold = Some(super::HeadingHold {
+            from_s: 1.0,
+            max_off_rad: 1.0,
+        });
+        let same = run_episode(&genome, &cfg, 1).unwrap();
+        assert_eq!(same.deterministic_bits(), free.deterministic_bits());
+        // The setpoint steps by 90° at 2 s; the open-loop walker does not turn, so from
+        // 3 s on it is 90° off and its run ends there.
+        cfg.heading_schedule_deg = vec![(2.0, 90.0)];
+        cfg.heading_hold = Some(super::HeadingHold {
+            from_s: 3.0,
+            max_off_rad: 20f32.to_radians(),
+        });
+        let held = run_episode(&genome, &cfg, 1).unwrap();
+        assert_eq!(
+            held.aborted,
+            Some(AbortReason::HeadingDeviation),
+            "{held:?}"
+        );
+        assert!((held.survived_s - 3.0).abs() < 0.02, "{held:?}");
+    }
 
     #[test]
     fn progress_follows_the_heading_setpoint() {

@@ -26,8 +26,8 @@ pub mod world;
 
 pub use engine::{Engine, EngineKind, build_engine};
 pub use episode::{
-    AbortReason, AbortThresholds, Episode, EpisodeConfig, Metrics, NoiseConfig, NoiseLevel,
-    SimError, all_survived, run_episode, run_episode_recorded, run_episodes,
+    AbortReason, AbortThresholds, Episode, EpisodeConfig, HeadingHold, Metrics, NoiseConfig,
+    NoiseLevel, SimError, all_survived, run_episode, run_episode_recorded, run_episodes,
 };
 pub use model::{ModelError, RobotModel};
 pub use randomize::Randomization;
