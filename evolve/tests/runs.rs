@@ -951,3 +951,42 @@ fn feedback_from_an_open_loop_genome_starts_at_zero_coupling() {
         .collect();
     assert_eq!(saved.search.start.as_deref(), Some(&want[..]));
 }
+
+#[test]
+fn the_committed_closed_loop_walker_and_its_matrix_belong_together() {
+    // README "Closed loop": examples/walker-feedback.json and the open-loop fast-walker-5
+    // on one transfer matrix of the same 20 fresh seeds, each file naming its genome.
+    for (genome, matrix, closed) in [
+        (
+            include_str!("../examples/walker-feedback.json"),
+            include_str!("../examples/walker-feedback-transfer.json"),
+            true,
+        ),
+        (
+            include_str!("../examples/fast-walker-5.json"),
+            include_str!("../examples/fast-walker-5-transfer.json"),
+            false,
+        ),
+    ] {
+        let g = controller::Genome::from_json(genome).unwrap();
+        assert_eq!(g.is_closed_loop(), closed);
+        let m: sim_harness::TransferMatrix = serde_json::from_str(matrix).unwrap();
+        assert_eq!(m.genome_sha256, g.sha256_hex());
+        assert_eq!(m.seeds, (7000..7020).collect::<Vec<u64>>());
+        // The nominal row's first episode, run again: the same metrics bit for bit.
+        let nominal = &m.rows[0];
+        let again = sim_harness::run_matrix(
+            &g,
+            &sim_harness::transfer::nominal_config(m.seconds),
+            std::slice::from_ref(&nominal.condition),
+            &m.seeds[..1],
+            &sim_harness::AbortThresholds::default(),
+            || (),
+        )
+        .unwrap();
+        assert_eq!(
+            again.rows[0].episodes[0].metrics.deterministic_bits(),
+            nominal.episodes[0].metrics.deterministic_bits()
+        );
+    }
+}

@@ -382,6 +382,10 @@ impl TransferRow {
 /// A transfer matrix: the rows, their seeds and the verdict.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TransferMatrix {
+    /// The SHA-256 of the genome's binary file ([`Genome::sha256_hex`]): which genome the
+    /// matrix judged (empty in files written before it was recorded).
+    #[serde(default)]
+    pub genome_sha256: String,
     /// Seconds per episode.
     pub seconds: f64,
     /// The seeds every row ran.
@@ -479,6 +483,7 @@ pub fn run_matrix<F: Fn() + Sync>(
                 && r.mean_speed_mps >= c.min_speed_mps);
     }
     Ok(TransferMatrix {
+        genome_sha256: genome.sha256_hex(),
         seconds: nominal.duration_s,
         seeds: seeds.to_vec(),
         passed: rows.iter().all(|r| r.passed),
