@@ -1055,13 +1055,19 @@ fn next_push(rng: &mut ChaCha8Rng, mean_s: f32, dt: f64, min_steps: u64) -> u64 
 mod tests {
     use super::{AbortReason, EpisodeConfig, NoiseConfig, NoiseLevel, heading_of, run_episode};
 
-    #[test]
-    fn a_heading_hold_ends_a_run_that_does_not_turn_to_the_setpoint() {
+    /// The committed walker and a noise-free episode of `seconds`.
+    fn walker_for(seconds: f64) -> (controller::Genome, EpisodeConfig) {
         let genome =
             controller::Genome::from_json(include_str!("../../evolve/examples/walker.json"))
                 .unwrap();
         let mut cfg = EpisodeConfig::with_noise(NoiseLevel::None);
-        cfg.duration_s = 6.0;
+        cfg.duration_s = seconds;
+        (genome, cfg)
+    }
+
+    #[test]
+    fn a_heading_hold_ends_a_run_that_does_not_turn_to_the_setpoint() {
+        let (genome, mut cfg) = walker_for(6.0);
         cfg.abort.max_heading_rad = f32::INFINITY;
         cfg.abort.max_lateral_m = f32::INFINITY;
         let free = run_episode(&genome, &cfg, 1).unwrap();
@@ -1091,11 +1097,7 @@ mod tests {
 
     #[test]
     fn progress_follows_the_heading_setpoint() {
-        let genome =
-            controller::Genome::from_json(include_str!("../../evolve/examples/walker.json"))
-                .unwrap();
-        let mut cfg = EpisodeConfig::with_noise(NoiseLevel::None);
-        cfg.duration_s = 8.0;
+        let (genome, mut cfg) = walker_for(8.0);
         // No schedule: progress is the distance, bit for bit.
         let plain = run_episode(&genome, &cfg, 1).unwrap();
         assert_eq!(plain.progress_m, plain.distance_m);
