@@ -950,6 +950,18 @@ fn feedback_from_an_open_loop_genome_starts_at_zero_coupling() {
         .map(|v| f64::from(*v))
         .collect();
     assert_eq!(saved.search.start.as_deref(), Some(&want[..]));
+
+    // A genome whose oscillator weighs the sensors needs --entrainment: refused without,
+    // naming the flag, and no run directory is made.
+    let mut e = controller::Entrainment::NONE;
+    e.weights[0][1] = 0.02;
+    let entrained = tmp.path().join("entrained.json");
+    std::fs::write(&entrained, g.with_entrainment(e).unwrap().to_json()).unwrap();
+    let out = run("entrained", &entrained, true);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--entrainment"), "{err}");
+    assert!(!runs.join("entrained").exists());
 }
 
 #[test]
