@@ -198,10 +198,11 @@ pub fn csv_row(sample: &Sample) -> String {
 /// The CSV header matching [`sensors_csv_row`].
 pub const SENSORS_CSV_HEADER: &str = "update,wall_s,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z,load_left_raw,load_right_raw,heading_setpoint_cdeg,bus_time_us,reused";
 
-/// One net update's sensor readings (a closed-loop genome's `Event::Sensed`) as a CSV line,
-/// without the newline: the update's number from 1, the host's seconds since the player
-/// started (before the servo check), the raw readings as the controller gets them, the reads' bus time, and whether a
-/// missed read was filled with its last good value (1) or not (0).
+/// One net update's sensor readings (a closed-loop genome's `Event::Sensed`) as a CSV
+/// line, without the newline: the update's number from 1, the host's seconds since the
+/// player started (before the servo check), the raw readings as the controller gets them,
+/// the reads' bus time, and whether a missed read was filled with its last good value (1)
+/// or not (0).
 pub fn sensors_csv_row(
     update: u64,
     wall_s: f64,

@@ -209,16 +209,17 @@ fn run(cli: &Cli) -> Result<(), Failure> {
         settle_s: args.settle_s,
     };
 
-    let mut csv = match &args.csv {
-        Some(path) => Some(CsvLog::create(path, play::CSV_HEADER)?),
-        None => None,
-    };
+    // Refused before any file is created, so a refusal leaves no `.part` behind.
     if args.sensors_csv.is_some() && !genome.is_closed_loop() {
         return Err(Failure::new(
             2,
             "--sensors-csv: the genome is open-loop and reads no sensor".to_string(),
         ));
     }
+    let mut csv = match &args.csv {
+        Some(path) => Some(CsvLog::create(path, play::CSV_HEADER)?),
+        None => None,
+    };
     let mut sensors_csv = match &args.sensors_csv {
         Some(path) => Some(CsvLog::create(path, play::SENSORS_CSV_HEADER)?),
         None => None,

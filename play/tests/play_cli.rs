@@ -53,6 +53,24 @@ fn cli(port: &str, args: &[&str]) -> Output {
     finish(spawn(port, args), &format!("{args:?}"))
 }
 
+/// A 1 s walk of `genome` at twice real time after a 0.2 s hold, reported as JSON, with
+/// the flags `extra`.
+fn short_walk(port: &str, genome: &str, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "--json",
+        "--genome",
+        genome,
+        "--seconds",
+        "1",
+        "--speedup",
+        "2",
+        "--hold-s",
+        "0.2",
+    ];
+    args.extend_from_slice(extra);
+    cli(port, &args)
+}
+
 fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
@@ -84,23 +102,10 @@ fn plays_the_golden_genome_then_leaves_the_last_goals_and_torque_off() {
     let emu = emulate(&[]);
     let csv = scratch("log.csv");
     let csv_arg = csv.to_str().unwrap();
-    let out = cli(
+    let out = short_walk(
         emu.path_str(),
-        &[
-            "--json",
-            "--genome",
-            GOLDEN,
-            "--seconds",
-            "1",
-            "--speedup",
-            "2",
-            "--hold-s",
-            "0.2",
-            "--monitor-hz",
-            "10",
-            "--csv",
-            csv_arg,
-        ],
+        GOLDEN,
+        &["--monitor-hz", "10", "--csv", csv_arg],
     );
     assert!(out.status.success(), "{}\n{}", stdout(&out), stderr(&out));
     let v: serde_json::Value = serde_json::from_str(stdout(&out).trim()).unwrap();
@@ -271,18 +276,10 @@ fn a_closed_loop_walk_logs_its_sensor_readings_per_net_update() {
     let emu = Emulator::open(bus).expect("a pty").spawn();
     let genome = closed_loop_genome();
     let log = scratch("sensors.csv");
-    let out = cli(
+    let out = short_walk(
         emu.path_str(),
+        genome.to_str().unwrap(),
         &[
-            "--json",
-            "--genome",
-            genome.to_str().unwrap(),
-            "--seconds",
-            "1",
-            "--speedup",
-            "2",
-            "--hold-s",
-            "0.2",
             "--heading-deg",
             "12.5",
             "--sensors-csv",
@@ -311,11 +308,22 @@ fn a_closed_loop_walk_logs_its_sensor_readings_per_net_update() {
     }
     assert!(!scratch("sensors.csv.part").exists());
 
-    // An open-loop genome has no sensors to log: a usage error, before the bus.
+    // An open-loop genome has no sensors to log: a usage error, before the bus and
+    // before any log file is begun.
+    let plain = scratch("refused.csv");
     let out = cli(
         emu.path_str(),
-        &["--genome", GOLDEN, "--sensors-csv", log.to_str().unwrap()],
+        &[
+            "--genome",
+            GOLDEN,
+            "--sensors-csv",
+            log.to_str().unwrap(),
+            "--csv",
+            plain.to_str().unwrap(),
+        ],
     );
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     assert!(stderr(&out).contains("--sensors-csv"), "{}", stderr(&out));
+    assert!(!scratch("refused.csv.part").exists());
+    assert!(!plain.exists());
 }
