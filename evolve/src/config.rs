@@ -110,7 +110,7 @@ pub struct SearchConfig {
     pub feedback: bool,
     /// Entrainment (needs `feedback`): evolve the 10 weights from the sensors into the
     /// oscillator too (`controller::Entrainment`), 124 genes in all; they start at zero
-    /// unless `start` has 124 genes, with `cmaes.feedback_scale` as their spread.
+    /// unless `start` has 124 genes, with `cmaes.entrainment_scale` as their spread.
     pub entrainment: bool,
 }
 
