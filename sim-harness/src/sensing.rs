@@ -15,14 +15,21 @@
 //! goals computed from them then reach the servos after the bus latency of the servo
 //! model, so the loop's delay is sample age + latency.
 //!
-//! **Calibration.** While the robot settles into its starting pose the gyro is read at
-//! every sample and the mean is the bias the controller subtracts, as the firmware
-//! measures it standing still before it walks.
+//! **Calibration.** The bias the controller subtracts is the mean of the last
+//! [`GYRO_BIAS_SAMPLES`] gyro samples of the settle, rounded as the player and the firmware
+//! round theirs ([`supervisor::sensing::bias_from_sum`]): they measure it standing still on
+//! step 0, just before the gait. Not the whole settle: in its first part the robot is
+//! still settling onto its feet and turns by 1–5° (seeds 8500–8502,
+//! `walker-feedback.json`), and a mean over that motion was a bias of up to 611 LSB
+//! (4.7 °/s) on an ideal gyro, a heading that drifted by up to 280° a minute.
 
 use controller::Sensors;
 
 use crate::engine::Engine;
 use crate::imu::{Imu, ImuSpec, TorsoMotion};
+
+/// How many gyro samples the bias is the mean of: the player's and the firmware's count.
+pub const GYRO_BIAS_SAMPLES: usize = supervisor::sensing::GYRO_BIAS_SAMPLES as usize;
 
 /// Layout indices (servo IDs 15 and 16, joints `r_ankle_pitch` and `l_ankle_pitch`) of the
 /// servos whose Present Load is the foot load: left first, as [`Sensors::foot_load_raw`].
@@ -36,8 +43,9 @@ pub struct SensorRig {
     prev_pos: Option<[f32; 3]>,
     prev_vel: Option<[f32; 3]>,
     prev_rot: Option<[f32; 4]>,
-    bias_sum: [i64; 3],
-    bias_n: i64,
+    /// The last [`GYRO_BIAS_SAMPLES`] gyro samples while calibrating, a ring.
+    bias_samples: [[i16; 3]; GYRO_BIAS_SAMPLES],
+    bias_n: usize,
     last_count: u16,
 }
 
@@ -67,7 +75,7 @@ impl SensorRig {
             prev_pos: None,
             prev_vel: None,
             prev_rot: None,
-            bias_sum: [0; 3],
+            bias_samples: [[0; 3]; GYRO_BIAS_SAMPLES],
             bias_n: 0,
             last_count: 0,
         }
@@ -79,7 +87,7 @@ impl SensorRig {
     }
 
     /// Advances the IMU after a physics step of `world`; with `calibrating`, each new gyro
-    /// sample joins the bias estimate.
+    /// sample joins the bias estimate, which keeps the last [`GYRO_BIAS_SAMPLES`].
     pub fn update(&mut self, world: &dyn Engine, calibrating: bool) {
         let dt = world.dt_s();
         let (pos, rot) = world.link_pose(self.torso);
@@ -112,22 +120,23 @@ impl SensorRig {
         );
         let s = self.imu.sample();
         if calibrating && s.count != self.last_count {
-            for (sum, g) in self.bias_sum.iter_mut().zip(s.gyro_raw) {
-                *sum += i64::from(g);
-            }
+            self.bias_samples[self.bias_n % GYRO_BIAS_SAMPLES] = s.gyro_raw;
             self.bias_n += 1;
         }
         self.last_count = s.count;
     }
 
-    /// The gyro bias measured while calibrating, rounded to LSB (0 before any sample).
+    /// The gyro bias measured while calibrating: the rounded mean of its last
+    /// [`GYRO_BIAS_SAMPLES`] samples (fewer if it had fewer), LSB; 0 before any sample.
     pub fn gyro_bias_raw(&self) -> [i16; 3] {
-        let n = self.bias_n.max(1) as f64;
-        self.bias_sum.map(|s| {
-            (s as f64 / n)
-                .round()
-                .clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16
-        })
+        let n = self.bias_n.min(GYRO_BIAS_SAMPLES);
+        let mut sum = [0i32; 3];
+        for sample in &self.bias_samples[..n] {
+            for (acc, g) in sum.iter_mut().zip(sample) {
+                *acc += i32::from(*g);
+            }
+        }
+        supervisor::sensing::bias_from_sum(sum, n as u16)
     }
 
     /// The readings a controller gets now: the IMU's registers, the ankle loads and the

@@ -93,3 +93,54 @@ fn open_loop_genomes_get_no_sensors() {
     let e = run(&Genome::standing(), &cfg, 1);
     assert!(e.sensors().is_none());
 }
+
+#[test]
+fn the_gyro_bias_is_the_mean_of_the_last_samples_of_the_settle_as_the_player_takes_it() {
+    // The committed closed-loop walker, paper noise but an ideal IMU, whose true bias is 0. The robot still turns while it settles onto its feet, so a mean over the
+    // whole settle (the rule before) read that turn as a bias; the player and the
+    // firmware take the last 32 samples before step 1 (`supervisor::sensing`).
+    let genome = Genome::from_json(include_str!("../../evolve/examples/walker-feedback.json"))
+        .expect("the committed walker");
+    let mut cfg = EpisodeConfig {
+        duration_s: 0.2,
+        ..EpisodeConfig::with_noise(NoiseLevel::Paper)
+    };
+    cfg.noise.imu = sim_harness::imu::ImuSpec::ideal();
+    let mut e = Episode::new(&genome, &cfg, 8501).unwrap();
+    let mut samples: Vec<[i16; 3]> = Vec::new();
+    let mut last = 0;
+    while e.controller().tick() == 0 && !e.is_done() {
+        let s = e.sensors().expect("closed loop").imu().sample();
+        if s.count != last {
+            last = s.count;
+            samples.push(s.gyro_raw);
+        }
+        e.step();
+    }
+    let n = sim_harness::sensing::GYRO_BIAS_SAMPLES;
+    assert_eq!(n, 32);
+    assert!(
+        samples.len() > 2 * n,
+        "{} samples in the settle",
+        samples.len()
+    );
+    let sum = |from: &[[i16; 3]]| {
+        from.iter().fold([0i32; 3], |mut acc, g| {
+            for (a, x) in acc.iter_mut().zip(g) {
+                *a += i32::from(*x);
+            }
+            acc
+        })
+    };
+    let tail = &samples[samples.len() - n..];
+    let bias = e.sensors().unwrap().gyro_bias_raw();
+    assert_eq!(
+        bias,
+        supervisor::sensing::bias_from_sum(sum(tail), n as u16)
+    );
+    // The whole settle's mean is the turn of settling: 611 LSB (4.7 °/s) of yaw rate
+    // here, a heading off by 280° a minute; the last 32 samples give a tenth of it.
+    let whole = supervisor::sensing::bias_from_sum(sum(&samples), samples.len() as u16);
+    assert!(whole[2].abs() > 400, "whole settle: {whole:?}");
+    assert!(bias[2].abs() < 80, "last samples: {bias:?}");
+}

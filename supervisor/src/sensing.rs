@@ -241,8 +241,9 @@ impl ImuSource for BusImu {
     }
 }
 
-/// The rounded mean of `n` readings summed in `sum`, per axis (half away from zero, as
-/// `f64::round`, which `sim-harness` uses for its own bias): the gyro bias.
+/// The rounded mean of `n` readings summed in `sum`, per axis (half away from zero): the
+/// gyro bias. `sim-harness` takes its simulated bias with this too, over the last
+/// [`GYRO_BIAS_SAMPLES`] samples of its settle.
 pub fn bias_from_sum(sum: [i32; 3], n: u16) -> [i16; 3] {
     let n = i32::from(n.max(1));
     sum.map(|s| {
