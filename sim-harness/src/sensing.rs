@@ -20,8 +20,9 @@
 //! round theirs ([`supervisor::sensing::bias_from_sum`]): they measure it standing still on
 //! step 0, just before the gait. Not the whole settle: in its first part the robot is
 //! still settling onto its feet and turns by 1–5° (seeds 8500–8502,
-//! `walker-feedback.json`), and a mean over that motion was a bias of up to 611 LSB
-//! (4.7 °/s) on an ideal gyro, a heading that drifted by up to 280° a minute.
+//! `docs/transfer/runs/feedback-steer-best.json`). A mean over that motion was a bias of
+//! up to 611 LSB (4.7 °/s) on an ideal gyro, a heading that drifted by up to 280° a
+//! minute.
 
 use controller::Sensors;
 

@@ -96,11 +96,15 @@ fn open_loop_genomes_get_no_sensors() {
 
 #[test]
 fn the_gyro_bias_is_the_mean_of_the_last_samples_of_the_settle_as_the_player_takes_it() {
-    // The committed closed-loop walker, paper noise but an ideal IMU, whose true bias is 0. The robot still turns while it settles onto its feet, so a mean over the
-    // whole settle (the rule before) read that turn as a bias; the player and the
-    // firmware take the last 32 samples before step 1 (`supervisor::sensing`).
-    let genome = Genome::from_json(include_str!("../../evolve/examples/walker-feedback.json"))
-        .expect("the committed walker");
+    // The closed-loop walker committed before the fix (feedback-steer-best.json), paper
+    // noise but an ideal IMU, whose true bias is 0. The robot still turns while it
+    // settles onto its feet, so a mean over the whole settle (the rule before) read that
+    // turn as a bias; the player and the firmware take the last 32 samples before step 1
+    // (`supervisor::sensing`).
+    let genome = Genome::from_json(include_str!(
+        "../../docs/transfer/runs/feedback-steer-best.json"
+    ))
+    .expect("the walker committed before the fix");
     let mut cfg = EpisodeConfig {
         duration_s: 0.2,
         ..EpisodeConfig::with_noise(NoiseLevel::Paper)
