@@ -591,17 +591,14 @@ impl Episode {
         }
         let t0 = self.profile.map(|_| Instant::now());
         if self.phase == Phase::Run && self.run_step >= self.next_net_update {
+            let heading = self.setpoint_cdeg();
             if !self.cfg.heading_schedule_deg.is_empty() {
-                let t = self.run_step as f64 * f64::from(self.world.dt_s());
-                let cdeg = heading_setpoint_cdeg(&self.cfg.heading_schedule_deg, t);
-                let setpoint = controller::sensors::heading_setpoint_rad(cdeg);
+                let setpoint = controller::sensors::heading_setpoint_rad(heading);
                 self.odometry.follow(self.world.as_ref(), setpoint);
             }
             let tc = self.profile.map(|_| Instant::now());
             let targets: [f32; BIOLOID_JOINTS] = match &self.sensors {
                 Some(rig) => {
-                    let t = self.run_step as f64 * f64::from(self.world.dt_s());
-                    let heading = heading_setpoint_cdeg(&self.cfg.heading_schedule_deg, t);
                     let readings = rig.read(self.world.as_ref(), heading);
                     *self.controller.step_with(&readings)
                 }
@@ -651,7 +648,7 @@ impl Episode {
                 self.run_step += 1;
                 self.check_abort();
                 if self.phase == Phase::Run && self.run_step >= self.run_steps {
-                    self.survived_s = self.run_step as f64 * f64::from(self.world.dt_s());
+                    self.survived_s = self.run_time_s();
                     self.phase = Phase::Done;
                 }
             }
@@ -691,9 +688,19 @@ impl Episode {
         let reason = self.abort_reason();
         if let Some(r) = reason {
             self.aborted = Some(r);
-            self.survived_s = self.run_step as f64 * f64::from(self.world.dt_s());
+            self.survived_s = self.run_time_s();
             self.phase = Phase::Done;
         }
+    }
+
+    /// Run time so far, s.
+    fn run_time_s(&self) -> f64 {
+        self.run_step as f64 * f64::from(self.world.dt_s())
+    }
+
+    /// The heading setpoint of the schedule at the current run time, centidegrees.
+    fn setpoint_cdeg(&self) -> i16 {
+        heading_setpoint_cdeg(&self.cfg.heading_schedule_deg, self.run_time_s())
     }
 
     fn abort_reason(&self) -> Option<AbortReason> {
@@ -704,12 +711,10 @@ impl Episode {
             return reason;
         }
         let hold = self.cfg.heading_hold?;
-        let t = self.run_step as f64 * f64::from(self.world.dt_s());
-        if t < hold.from_s {
+        if self.run_time_s() < hold.from_s {
             return None;
         }
-        let cdeg = heading_setpoint_cdeg(&self.cfg.heading_schedule_deg, t);
-        let setpoint = controller::sensors::heading_setpoint_rad(cdeg);
+        let setpoint = controller::sensors::heading_setpoint_rad(self.setpoint_cdeg());
         let (_, q) = self.world.link_pose(self.odometry.torso);
         let off = controller::sensors::wrap_pi(heading_of(q) - setpoint);
         (off.abs() > hold.max_off_rad).then_some(AbortReason::HeadingDeviation)
@@ -730,7 +735,7 @@ impl Episode {
         let survived = if self.phase == Phase::Done {
             self.survived_s
         } else {
-            self.run_step as f64 * f64::from(self.world.dt_s())
+            self.run_time_s()
         };
         self.odometry.metrics(
             self.world.as_ref(),
