@@ -616,8 +616,16 @@ where
     broadcast
 }
 
-/// The goals one servo may be sent, in ticks: the joint's limits, rounded inward so
-/// that no tick inside is beyond them, and cut to the servo's angle-limit registers.
+/// The goals one servo may be sent, in ticks: the ticks nearest the joint's limits, cut
+/// to the servo's angle-limit registers.
+///
+/// Each limit is quantised like any goal, to the nearest tick, so a goal at a joint
+/// limit may lie up to half a tick (0.15°) beyond it: r_hip_yaw's 0.5 rad is 609.8
+/// ticks, and its limit is tick 610 (0.5011 rad). That is less than the AX-12's
+/// factory compliance margin of one tick (e-manual, addresses 26–27), inside which the
+/// servo does not push at all. It is the rule every gait in this project was bred
+/// with, so the simulation (`sim-harness`), the host player and the firmware send the
+/// same tick for the same target, at a limit too.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct GoalLimits {
     /// The servo.
@@ -629,19 +637,18 @@ pub struct GoalLimits {
 }
 
 impl GoalLimits {
-    /// The ticks whose angle ([`PositionTicks::to_radians`]) lies within
-    /// `min_rad..=max_rad`; `None` if there are none or a limit is not finite.
+    /// The ticks from the one nearest `min_rad` to the one nearest `max_rad`
+    /// ([`PositionTicks::from_radians`]); a limit beyond the servo's range stops at its
+    /// end. `None` if a limit is not finite, `min_rad > max_rad`, or the range lies
+    /// wholly beyond one end of the servo's.
     pub fn from_radians(id: Id, min_rad: f32, max_rad: f32) -> Option<GoalLimits> {
-        if !(min_rad.is_finite() && max_rad.is_finite()) {
+        if !(min_rad.is_finite() && max_rad.is_finite()) || min_rad > max_rad {
             return None;
         }
-        let min = (0..=PositionTicks::MAX.0)
-            .map(PositionTicks)
-            .find(|t| t.to_radians() >= min_rad)?;
-        let max = (0..=PositionTicks::MAX.0)
-            .rev()
-            .map(PositionTicks)
-            .find(|t| t.to_radians() <= max_rad)?;
+        let min =
+            PositionTicks::from_radians(min_rad).or((min_rad < 0.0).then_some(PositionTicks(0)))?;
+        let max = PositionTicks::from_radians(max_rad)
+            .or((max_rad > 0.0).then_some(PositionTicks::MAX))?;
         (min <= max).then_some(GoalLimits { id, min, max })
     }
 
@@ -697,14 +704,31 @@ mod tests {
     }
 
     #[test]
-    fn goal_limits_round_inward() {
-        // -2.5 rad is 23.07 ticks: 23 would be 0.0004 rad beyond the limit.
+    fn goal_limits_are_the_nearest_ticks_to_the_joint_limits() {
+        // -2.5 rad is 23.07 ticks and 2.5 rad 1000.93: the nearest ticks lie 0.0004 rad
+        // beyond the limits, well within half a tick.
         let l = GoalLimits::from_radians(id(1), -2.5, 2.5).unwrap();
-        assert_eq!(l.min, PositionTicks(24));
-        assert!(l.min.to_radians() >= -2.5);
-        assert!(PositionTicks(23).to_radians() < -2.5);
-        assert!(l.max.to_radians() <= 2.5);
-        assert!(PositionTicks(l.max.0 + 1).to_radians() > 2.5);
+        assert_eq!((l.min, l.max), (PositionTicks(23), PositionTicks(1001)));
+        let half_tick = PositionTicks::RAD_PER_TICK / 2.0;
+        assert!(l.min.to_radians() < -2.5 && l.min.to_radians() > -2.5 - half_tick);
+        assert!(l.max.to_radians() > 2.5 && l.max.to_radians() < 2.5 + half_tick);
+        // 0.8 rad is 668.4 ticks: the nearest tick is inside.
+        let h = GoalLimits::from_radians(id(1), -0.8, 0.8).unwrap();
+        assert_eq!((h.min, h.max), (PositionTicks(356), PositionTicks(668)));
+        // A target at or beyond a limit gets the limit's tick, the nearest tick to it.
+        for lim in [l, h] {
+            let (lo, hi) = (lim.min.to_radians(), lim.max.to_radians());
+            for t in [lo - 1.0, lo - 1e-4, lo, lo + 1e-4] {
+                let want = PositionTicks::from_radians(t.max(lo)).unwrap();
+                assert_eq!(lim.goal(t), want, "{t}");
+            }
+            for t in [hi + 1.0, hi + 1e-4, hi, hi - 1e-4] {
+                let want = PositionTicks::from_radians(t.min(hi)).unwrap();
+                assert_eq!(lim.goal(t), want, "{t}");
+            }
+        }
+        assert_eq!(h.goal(0.8), PositionTicks(668));
+        assert_eq!(h.goal(-0.8), PositionTicks(356));
         assert_eq!(l.goal(-3.0), l.min);
         assert_eq!(l.goal(f32::NAN), l.min);
         assert_eq!(l.goal(f32::INFINITY), l.max);
@@ -714,10 +738,12 @@ mod tests {
         assert_eq!((wide.min, wide.max), (PositionTicks(0), PositionTicks::MAX));
         assert!(GoalLimits::from_radians(id(1), 1.0, 0.9).is_none());
         assert!(GoalLimits::from_radians(id(1), f32::NAN, 0.9).is_none());
+        // A range wholly past one end of the servo's has no tick.
+        assert!(GoalLimits::from_radians(id(1), 3.0, 4.0).is_none());
+        assert!(GoalLimits::from_radians(id(1), -4.0, -3.0).is_none());
         let cut = l.within_angle_limits(500, 600).unwrap();
         assert_eq!((cut.min.0, cut.max.0), (500, 600));
-        assert_eq!(l.max, PositionTicks(1000));
-        assert!(l.within_angle_limits(1001, 1023).is_none());
+        assert!(l.within_angle_limits(1002, 1023).is_none());
     }
 
     #[test]

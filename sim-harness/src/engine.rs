@@ -7,6 +7,7 @@ use core::fmt;
 use core::str::FromStr;
 
 use serde::{Deserialize, Serialize};
+use servo_bus::registers::PositionTicks;
 
 use crate::model::RobotModel;
 use crate::servo::{Ax12, Ax12Params};
@@ -81,8 +82,9 @@ pub trait Engine: Send + Sync {
     fn kind(&self) -> EngineKind;
     /// One physics step: bus delivery, firmware, motor and gear model, the engine's step.
     fn step(&mut self);
-    /// Queues goal angles (rad) by servo index behind the bus latency.
-    fn send_goals(&mut self, goals: &[(usize, f32)]);
+    /// Queues goal ticks (Goal Position, as the bus carries them) by servo index behind
+    /// the bus latency.
+    fn send_goals(&mut self, goals: &[(usize, PositionTicks)]);
     /// Servo `k` (ID k + 1).
     fn servo(&self, k: usize) -> Option<&Ax12>;
     /// Servo `k`, mutable (register writes that bypass the bus).
@@ -135,7 +137,7 @@ impl Engine for World {
     fn step(&mut self) {
         World::step(self)
     }
-    fn send_goals(&mut self, goals: &[(usize, f32)]) {
+    fn send_goals(&mut self, goals: &[(usize, PositionTicks)]) {
         World::send_goals(self, goals)
     }
     fn servo(&self, k: usize) -> Option<&Ax12> {

@@ -7,13 +7,15 @@ use controller::{BIOLOID_19, BIOLOID_JOINTS, BioloidController, ControllerError,
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
+use servo_bus::registers::PositionTicks;
+use servo_bus::startup::GoalLimits;
 
 use crate::engine::{Engine, build_engine};
 use crate::imu::ImuSpec;
 use crate::model::RobotModel;
 use crate::record::{Frame, PushEvent, Recording};
 use crate::sensing::{SensorRig, heading_setpoint_cdeg};
-use crate::servo::Ax12Params;
+use crate::servo::{Ax12Params, goal_limits};
 use crate::world::{RoughFloor, SimConfig, WorldError};
 
 /// How much seeded disturbance an episode gets.
@@ -421,6 +423,9 @@ pub struct Profile {
 pub struct Episode {
     world: Box<dyn Engine>,
     controller: BioloidController,
+    /// Each joint's goal ticks: a target becomes `goal_limits[k].goal(target)`, the tick
+    /// `play` and the firmware send.
+    goal_limits: [GoalLimits; BIOLOID_JOINTS],
     cfg: EpisodeConfig,
     phase: Phase,
     settle_steps: u64,
@@ -468,11 +473,14 @@ impl Episode {
     pub fn new(genome: &Genome, cfg: &EpisodeConfig, seed: u64) -> Result<Episode, SimError> {
         validate(cfg)?;
         let controller = BioloidController::new(genome, &BIOLOID_19)?;
+        let goal_limits = goal_limits(controller.layout()).ok_or(SimError::BadEpisode(
+            "a joint of the layout has no goal tick",
+        ))?;
         let (mut world, sim) = build_world(cfg, seed)?;
         let start = *controller.targets();
-        for (k, t) in start.iter().enumerate() {
+        for ((k, t), l) in start.iter().enumerate().zip(&goal_limits) {
             if let Some(s) = world.servo_mut(k) {
-                s.registers.set_goal_rad(*t);
+                s.registers.goal_position_raw = l.goal(*t).0;
             }
         }
         let dt = f64::from(sim.dt_s);
@@ -487,6 +495,7 @@ impl Episode {
         Ok(Episode {
             world,
             controller,
+            goal_limits,
             cfg: EpisodeConfig { sim, ..cfg.clone() },
             phase: Phase::Settle,
             settle_steps,
@@ -607,7 +616,12 @@ impl Episode {
             if let (Some(p), Some(tc)) = (self.profile.as_mut(), tc) {
                 p.controller_s += tc.elapsed().as_secs_f64();
             }
-            let goals: Vec<(usize, f32)> = targets.iter().copied().enumerate().collect();
+            let goals: Vec<(usize, PositionTicks)> = targets
+                .iter()
+                .zip(&self.goal_limits)
+                .map(|(t, l)| l.goal(*t))
+                .enumerate()
+                .collect();
             self.world.send_goals(&goals);
             self.net_updates += 1;
             let dt = f64::from(self.world.dt_s());

@@ -30,6 +30,7 @@ use std::sync::Mutex;
 
 use mujoco_rs::prelude::*;
 use rapier3d_urdf::urdf_rs;
+use servo_bus::registers::PositionTicks;
 
 use crate::engine::{Engine, EngineKind};
 use crate::gear;
@@ -585,7 +586,7 @@ impl Engine for MujocoWorld {
     fn step(&mut self) {
         MujocoWorld::step(self)
     }
-    fn send_goals(&mut self, goals: &[(usize, f32)]) {
+    fn send_goals(&mut self, goals: &[(usize, PositionTicks)]) {
         self.bus.send(
             self.step_count,
             self.cfg.bus_latency_s,

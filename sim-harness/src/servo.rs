@@ -23,6 +23,10 @@
 
 use core::f32::consts::PI;
 
+use controller::JointLayout;
+use servo_bus::registers::PositionTicks;
+use servo_bus::startup::GoalLimits;
+
 /// Position units per radian: 1024 steps over 300° (e-manual: "0.29°" resolution).
 pub const POSITION_UNITS_PER_RAD: f32 = 1024.0 / (300.0 * PI / 180.0);
 /// The raw goal/present position that is 0 rad at the joint (the middle of 0..=1023).
@@ -43,8 +47,8 @@ pub const DATASHEET_VOLTAGE_V: f32 = 12.0;
 /// Converts a joint angle to the nearest raw position, clamped to 0..=1023 (NaN lands on
 /// the centre).
 ///
-/// This is `servo_bus`'s conversion, so a goal quantises to the same tick whether it is
-/// sent over a real or virtual bus by `play` or set here by an episode.
+/// This is `servo_bus`'s conversion. An episode's goals go through [`goal_limits`]
+/// instead, which also clamps them to the joint's limits as the player does.
 pub fn rad_to_raw(rad: f32) -> u16 {
     use servo_bus::registers::PositionTicks;
     match PositionTicks::from_radians(rad) {
@@ -546,14 +550,38 @@ mod props {
     }
 }
 
+/// The goal limits of a joint layout, as the player and the firmware take them
+/// (`servo_bus::startup::check_all`): the ticks inside each joint's range. A simulated
+/// episode turns every target into [`GoalLimits::goal`] of these, the very tick the bus
+/// carries, so a goal at a joint limit is the same tick in the sim and on a robot.
+/// `None` if a joint's range holds no tick or its servo ID is not a servo's.
+pub fn goal_limits<const J: usize>(layout: &JointLayout<J>) -> Option<[GoalLimits; J]> {
+    let mut limits = [GoalLimits {
+        id: servo_bus::Id::BROADCAST,
+        min: PositionTicks::CENTER,
+        max: PositionTicks::CENTER,
+    }; J];
+    for (l, j) in limits.iter_mut().zip(&layout.joints) {
+        *l =
+            GoalLimits::from_radians(servo_bus::Id::servo(j.servo_id).ok()?, j.min_rad, j.max_rad)?;
+    }
+    Some(limits)
+}
+
 /// The goal packets on their way to the servos, shared by both engines: a packet sent at
 /// physics step `n` arrives at step `n + ⌈latency / dt⌉` (`SimConfig::bus_latency_s`).
 #[derive(Clone, Debug, Default)]
-pub(crate) struct GoalQueue(std::collections::VecDeque<(u64, Vec<(usize, f32)>)>);
+pub(crate) struct GoalQueue(std::collections::VecDeque<(u64, Vec<(usize, PositionTicks)>)>);
 
 impl GoalQueue {
-    /// Queues `goals` (servo index, radians) sent at step `now`.
-    pub(crate) fn send(&mut self, now: u64, latency_s: f32, dt_s: f32, goals: &[(usize, f32)]) {
+    /// Queues `goals` (servo index, goal tick) sent at step `now`.
+    pub(crate) fn send(
+        &mut self,
+        now: u64,
+        latency_s: f32,
+        dt_s: f32,
+        goals: &[(usize, PositionTicks)],
+    ) {
         let latency_steps = (latency_s / dt_s).ceil() as u64;
         self.0.push_back((now + latency_steps, goals.to_vec()));
     }
@@ -564,7 +592,7 @@ impl GoalQueue {
             if let Some((_, goals)) = self.0.pop_front() {
                 for (k, g) in goals {
                     if let Some(s) = servos.get_mut(k) {
-                        s.registers.set_goal_rad(g);
+                        s.registers.goal_position_raw = g.0;
                     }
                 }
             }

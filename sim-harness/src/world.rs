@@ -23,6 +23,7 @@
 //! angle, so gear play is inside its loop.
 
 use rapier3d::prelude::*;
+use servo_bus::registers::PositionTicks;
 
 use crate::model::{LinkGroup, RobotModel};
 use crate::servo::{Ax12, Ax12Params, Ax12Registers};
@@ -633,9 +634,9 @@ impl World {
         self.apply_implicit_terms();
     }
 
-    /// Queues goal angles (rad) for servos by index; they reach the servos after the bus
-    /// latency (at the first servo update at or after it).
-    pub fn send_goals(&mut self, goals: &[(usize, f32)]) {
+    /// Queues goal ticks (Goal Position) for servos by index; they reach the servos after
+    /// the bus latency (at the first servo update at or after it).
+    pub fn send_goals(&mut self, goals: &[(usize, PositionTicks)]) {
         self.bus.send(
             self.step_count,
             self.cfg.bus_latency_s,

@@ -205,7 +205,7 @@ fn goals_arrive_after_the_bus_latency() {
         ..cfg()
     };
     let mut w = rig_world(VERTICAL, Ax12Params::datasheet(12.0, 0.0), &c).unwrap();
-    w.send_goals(&[(0, 0.5)]);
+    w.send_goals(&[(0, servo_bus::PositionTicks::from_radians(0.5).unwrap())]);
     let steps = (0.05 / w.dt_s()).ceil() as usize;
     for _ in 0..steps {
         w.step();

@@ -105,7 +105,7 @@ fn interpolated_writes_keep_the_net_updates_exact_and_lie_between_them() {
 }
 
 #[test]
-fn goals_are_clamped_inward_at_the_layout_and_angle_limits() {
+fn goals_are_clamped_to_the_ticks_nearest_the_layout_limits_and_to_the_angle_limits() {
     // Every output neuron saturated at +1: 1 rad on each joint, beyond several limits.
     let mut genes = *golden().genes();
     for j in 0..10 {
@@ -128,9 +128,11 @@ fn goals_are_clamped_inward_at_the_layout_and_angle_limits() {
     for w in &writes {
         for (&(id, ticks), joint) in w.iter().zip(&BIOLOID_19.joints) {
             assert_eq!(id, joint.servo_id);
+            // Within half a tick of the joint's range: its limits' nearest ticks.
             let r = PositionTicks(ticks).to_radians();
+            let half_tick = PositionTicks::RAD_PER_TICK / 2.0;
             assert!(
-                r >= joint.min_rad && r <= joint.max_rad,
+                r >= joint.min_rad - half_tick && r <= joint.max_rad + half_tick,
                 "{}: {ticks}",
                 joint.name
             );
@@ -138,8 +140,9 @@ fn goals_are_clamped_inward_at_the_layout_and_angle_limits() {
         assert!(w[12].1 <= 600, "angle limit of servo 13: {}", w[12].1);
     }
     let last = writes.last().unwrap();
-    // r_hip_yaw: 0.5 rad is 609.8 ticks; 610 would be 0.5011 rad, past the limit.
-    assert_eq!(last[6], (7, 609));
+    // r_hip_yaw: 0.5 rad is 609.8 ticks, so its limit is tick 610 (0.5011 rad), the
+    // tick the simulation sends for a target at the limit.
+    assert_eq!(last[6], (7, 610));
     assert_eq!(last[12], (13, 600));
     assert_eq!(report.limits[12].max, PositionTicks(600));
 }

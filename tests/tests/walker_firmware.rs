@@ -164,17 +164,17 @@ fn serve_sensed(
 }
 
 /// `servo_bus::startup::GoalLimits` for a joint on a servo with angle limits
-/// 0..=1023, and its `goal`: the nearest tick, clamped to the ticks inside the range.
+/// 0..=1023, and its `goal`: the nearest tick, clamped to the ticks nearest the
+/// joint's limits (found by brute force).
 fn goal_ticks(joint: &Joint, target_rad: f32) -> u16 {
     const RAD_PER_TICK: f32 = 300.0 / 1024.0 * core::f32::consts::PI / 180.0;
     let rad = |t: u16| (f32::from(t) - 512.0) * RAD_PER_TICK;
-    let min = (0..=1023u16)
-        .find(|&t| rad(t) >= joint.min_rad)
-        .expect("joint range");
-    let max = (0..=1023u16)
-        .rev()
-        .find(|&t| rad(t) <= joint.max_rad)
-        .expect("joint range");
+    let nearest_to = |limit: f32| {
+        (0..=1023u16)
+            .min_by(|&a, &b| (rad(a) - limit).abs().total_cmp(&(rad(b) - limit).abs()))
+            .expect("ticks")
+    };
+    let (min, max) = (nearest_to(joint.min_rad), nearest_to(joint.max_rad));
     let (lo, hi) = (rad(min), rad(max));
     let r = if target_rad >= hi {
         hi

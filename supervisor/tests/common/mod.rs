@@ -231,21 +231,23 @@ pub fn goal_writes(bytes: &[u8]) -> Vec<Vec<(u8, u16)>> {
         .collect()
 }
 
-/// Independent of the player: the tick nearest the target, then moved inward to the
-/// nearest tick whose angle is within the joint's limits (found by brute force).
+/// Independent of the player: the tick nearest the target, clamped between the ticks
+/// nearest the joint's limits (found by brute force).
 pub fn expected_ticks(targets: &[f32; 19]) -> Vec<(u8, u16)> {
+    let nearest_to = |limit: f32| {
+        (0..=1023u16)
+            .min_by(|&a, &b| {
+                let d = |x: u16| (PositionTicks(x).to_radians() - limit).abs();
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap_or(512)
+    };
     BIOLOID_19
         .joints
         .iter()
         .zip(targets)
         .map(|(j, &t)| {
-            let inside: Vec<u16> = (0..=1023u16)
-                .filter(|&x| {
-                    let r = PositionTicks(x).to_radians();
-                    r >= j.min_rad && r <= j.max_rad
-                })
-                .collect();
-            let (lo, hi) = (inside[0], inside[inside.len() - 1]);
+            let (lo, hi) = (nearest_to(j.min_rad), nearest_to(j.max_rad));
             let nearest = PositionTicks::from_radians(t).unwrap().0;
             (j.servo_id, nearest.clamp(lo, hi))
         })
