@@ -192,6 +192,13 @@ pub struct FitnessConfig {
     pub seeds_per_genome: usize,
     /// `"mean"` or `"min"` over those episodes.
     pub aggregate: Aggregate,
+    /// Racing: in the noisy generations every genome first runs its first seed only, and
+    /// only the better half (CMA-ES's parents) runs the other `seeds_per_genome − 1`.
+    /// The other half keeps its one episode's fitness, capped at the lowest of the
+    /// better half's, so that it still ranks below every genome that ran all its seeds:
+    /// the parents are always chosen on all their seeds. `false`: every genome runs
+    /// every seed (the committed runs).
+    pub racing: bool,
     /// Episode length in the first generation, simulated seconds.
     pub episode_start_s: f64,
     /// Episode length from `episode_ramp_generations` on, simulated seconds.
@@ -441,6 +448,7 @@ impl Default for FitnessConfig {
         FitnessConfig {
             seeds_per_genome: 3,
             aggregate: Aggregate::Mean,
+            racing: false,
             episode_start_s: 5.0,
             episode_end_s: 30.0,
             episode_ramp_generations: 100,
@@ -917,6 +925,8 @@ fall_restart_generations = 0 # start again (same population) when in this many g
 [fitness]
 seeds_per_genome = 3         # noise seeds (episodes) per genome
 aggregate = "mean"           # "mean" or "min" over those episodes
+racing = false               # noisy generations: all genomes run their first seed, only the
+                             # better half the rest (the other half ranks below it)
 episode_start_s = 5.0        # episode length in generation 0, simulated seconds
 episode_end_s = 30.0         # episode length after the ramp
 episode_ramp_generations = 100

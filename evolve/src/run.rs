@@ -375,30 +375,30 @@ impl Run {
         let genomes = self.state.search.ask(seed, gen_no);
         let common = self.config.fitness.common_seeds;
         let falls_only = !quiet && self.config.fitness.falls_only;
-        let jobs: Vec<Job> = genomes
-            .iter()
-            .enumerate()
-            .flat_map(|(i, genes)| {
-                // Common seeds come from an index no genome has.
-                let index = if common { COMMON_SEEDS } else { i as u64 };
-                (0..k).map(move |e| Job {
-                    genes: genes.clone(),
-                    seed: derive_seed(seed, gen_no, index, e as u64),
-                    episode_s,
-                    quiet,
-                    falls_only,
-                })
-            })
-            .collect();
-        let outcomes = evaluator.evaluate(&jobs).map_err(RunError::Eval)?;
-        if outcomes.len() != jobs.len() {
-            return Err(RunError::Eval(EvalError::Count {
-                jobs: jobs.len(),
-                outcomes: outcomes.len(),
-            }));
-        }
-        let mut fitness = Vec::with_capacity(genomes.len());
-        let mut speed = Vec::with_capacity(genomes.len());
+        // Genome i's episode e: the same seed whether or not the generation races.
+        let job = |i: usize, e: usize| Job {
+            genes: genomes[i].clone(),
+            // Common seeds come from an index no genome has.
+            seed: derive_seed(
+                seed,
+                gen_no,
+                if common { COMMON_SEEDS } else { i as u64 },
+                e as u64,
+            ),
+            episode_s,
+            quiet,
+            falls_only,
+        };
+        let evaluate = |jobs: &[Job]| -> Result<Vec<Outcome>, RunError> {
+            let outcomes = evaluator.evaluate(jobs).map_err(RunError::Eval)?;
+            if outcomes.len() != jobs.len() {
+                return Err(RunError::Eval(EvalError::Count {
+                    jobs: jobs.len(),
+                    outcomes: outcomes.len(),
+                }));
+            }
+            Ok(outcomes)
+        };
         let heading_weight = self.config.heading_weight(gen_no);
         let fall_weight = if falls_only {
             self.config.fitness.fall_weight
@@ -410,17 +410,67 @@ impl Run {
         } else {
             self.config.fitness.speed_cap_mps
         };
-        for chunk in outcomes.chunks(k) {
-            let f = chunk.iter().map(|o| {
-                let f = straightness(o.fitness, o.heading_rad, heading_weight);
-                speed_capped(standing(f, o, episode_s, fall_weight), o, speed_cap)
-            });
-            fitness.push(match self.config.fitness.aggregate {
-                Aggregate::Mean => f.sum::<f64>() / k as f64,
+        let shaped = |o: &Outcome| {
+            let f = straightness(o.fitness, o.heading_rad, heading_weight);
+            speed_capped(standing(f, o, episode_s, fall_weight), o, speed_cap)
+        };
+        let aggregate = self.config.fitness.aggregate;
+        let genome_fitness = |episodes: &[Outcome]| {
+            let f = episodes.iter().map(shaped);
+            match aggregate {
+                Aggregate::Mean => f.sum::<f64>() / episodes.len() as f64,
                 Aggregate::Min => f.fold(f64::INFINITY, f64::min),
-            });
-            speed.push(chunk.iter().map(|o| o.speed_mps).sum::<f64>() / k as f64);
+            }
+        };
+        let race = self.config.fitness.racing && !quiet && k > 1;
+        // Each genome's episodes, in seed order.
+        let episodes: Vec<Vec<Outcome>> = if race {
+            let first: Vec<Job> = (0..genomes.len()).map(|i| job(i, 0)).collect();
+            let mut episodes: Vec<Vec<Outcome>> =
+                evaluate(&first)?.into_iter().map(|o| vec![o]).collect();
+            let mut order: Vec<usize> = (0..genomes.len()).collect();
+            // Best first; ties (and NaN, which no episode gives) in index order.
+            order.sort_by(|&a, &b| shaped(&episodes[b][0]).total_cmp(&shaped(&episodes[a][0])));
+            let mut kept = order[..genomes.len().div_ceil(2)].to_vec();
+            kept.sort_unstable();
+            let rest: Vec<Job> = kept
+                .iter()
+                .flat_map(|&i| (1..k).map(move |e| job(i, e)))
+                .collect();
+            let mut more = evaluate(&rest)?.into_iter();
+            for &i in &kept {
+                episodes[i].extend(more.by_ref().take(k - 1));
+            }
+            episodes
+        } else {
+            let all: Vec<Job> = (0..genomes.len())
+                .flat_map(|i| (0..k).map(move |e| job(i, e)))
+                .collect();
+            let mut outcomes = evaluate(&all)?.into_iter();
+            (0..genomes.len())
+                .map(|_| outcomes.by_ref().take(k).collect())
+                .collect()
+        };
+        let mut fitness: Vec<f64> = episodes.iter().map(|e| genome_fitness(e)).collect();
+        if race {
+            // The genomes that ran one seed rank below every one that ran them all.
+            let floor = episodes
+                .iter()
+                .zip(&fitness)
+                .filter(|(e, _)| e.len() == k)
+                .map(|(_, f)| *f)
+                .fold(f64::INFINITY, f64::min);
+            for (e, f) in episodes.iter().zip(fitness.iter_mut()) {
+                if e.len() < k {
+                    *f = f.min(floor);
+                }
+            }
         }
+        let speed: Vec<f64> = episodes
+            .iter()
+            .map(|e| e.iter().map(|o| o.speed_mps).sum::<f64>() / e.len() as f64)
+            .collect();
+        let outcomes: Vec<Outcome> = episodes.into_iter().flatten().collect();
         self.state.search.tell(&fitness);
         let started_again = self.fall_guard(&outcomes, episode_s);
 
@@ -450,7 +500,7 @@ impl Run {
         if improved {
             self.state.best = Some(gen_best);
         }
-        self.state.evaluations += jobs.len() as u64;
+        self.state.evaluations += outcomes.len() as u64;
         self.state.generation += 1;
         // A run continued past its end (more generations) chooses again at its new end.
         self.state.selection = None;
