@@ -63,6 +63,20 @@ fn seeded_runs_are_bit_identical_across_thread_counts() {
 }
 
 #[test]
+fn a_racing_run_is_bit_identical_across_thread_counts_and_runs_fewer_episodes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut config = tiny_walk(StrategyKind::Cmaes);
+    config.fitness.racing = true;
+    run_to_end(&tmp.path().join("t1"), config.clone(), 1);
+    run_to_end(&tmp.path().join("t2"), config, 2);
+    let a = reproducible(&tmp.path().join("t1"));
+    assert_eq!(a, reproducible(&tmp.path().join("t2")));
+    // Generation 0 is noise-free (one episode each, no race); in the 3 noisy ones the 4
+    // genomes run their first seed and the better 2 their second.
+    assert_eq!(a.evaluations, 4 + 3 * (4 + 2));
+}
+
+#[test]
 fn resume_after_a_stop_equals_an_uninterrupted_run() {
     let tmp = tempfile::tempdir().unwrap();
     let config = tiny_walk(StrategyKind::Cmaes);
