@@ -428,9 +428,10 @@ impl Run {
             let first: Vec<Job> = (0..genomes.len()).map(|i| job(i, 0)).collect();
             let mut episodes: Vec<Vec<Outcome>> =
                 evaluate(&first)?.into_iter().map(|o| vec![o]).collect();
+            let first_fitness: Vec<f64> = episodes.iter().map(|e| shaped(&e[0])).collect();
             let mut order: Vec<usize> = (0..genomes.len()).collect();
             // Best first; ties (and NaN, which no episode gives) in index order.
-            order.sort_by(|&a, &b| shaped(&episodes[b][0]).total_cmp(&shaped(&episodes[a][0])));
+            order.sort_by(|&a, &b| first_fitness[b].total_cmp(&first_fitness[a]));
             let mut kept = order[..genomes.len().div_ceil(2)].to_vec();
             kept.sort_unstable();
             let rest: Vec<Job> = kept

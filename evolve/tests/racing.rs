@@ -1,51 +1,13 @@
 //! Racing (`fitness.racing`): in a noisy generation only the better half of the genomes,
 //! by their first episode, runs the other seeds.
 
+mod common;
+
 use std::collections::HashMap;
-use std::sync::Mutex;
 
+use common::Scorer;
 use evolve::config::{Config, StrategyKind};
-use evolve::job::{EvalError, Evaluator, Job, Outcome};
 use evolve::run::{Checkpoint, Run};
-
-/// Runs no episode: an episode's fitness is −Σx² of the genes, plus `noise` times a
-/// number in [0, 1) drawn from its seed. Keeps every batch it was given.
-struct Scorer {
-    noise: f64,
-    batches: Mutex<Vec<Vec<Job>>>,
-}
-
-impl Scorer {
-    fn new(noise: f64) -> Scorer {
-        Scorer {
-            noise,
-            batches: Mutex::new(Vec::new()),
-        }
-    }
-
-    fn fitness(&self, j: &Job) -> f64 {
-        let sphere = -j.genes.iter().map(|g| f64::from(*g).powi(2)).sum::<f64>();
-        let u = (j.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 11) as f64 / (1u64 << 53) as f64;
-        sphere + self.noise * u
-    }
-}
-
-impl Evaluator for Scorer {
-    fn evaluate(&self, jobs: &[Job]) -> Result<Vec<Outcome>, EvalError> {
-        self.batches.lock().unwrap().push(jobs.to_vec());
-        Ok(jobs
-            .iter()
-            .map(|j| Outcome {
-                fitness: self.fitness(j),
-                distance_m: 0.0,
-                speed_mps: 0.0,
-                survived_s: j.episode_s,
-                heading_rad: 0.0,
-                fell: false,
-            })
-            .collect())
-    }
-}
 
 /// A 4-generation run of 8 genomes with 3 seeds each, noisy throughout.
 fn config(strategy: StrategyKind, racing: bool) -> Config {

@@ -1,9 +1,12 @@
 //! Runs are reproducible: across thread counts, and across a kill and a resume.
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
+use common::Scorer;
 use evolve::config::{Config, StrategyKind};
 use evolve::evaluator::{LocalEvaluator, Problem};
 use evolve::job::{EvalError, Evaluator, Job, Outcome};
@@ -268,27 +271,6 @@ fn the_final_choice_is_made_on_fresh_seeds_and_becomes_best_json() {
     assert_eq!(log.lines().count(), 1 + 4, "{log}");
 }
 
-/// Runs no episode: scores −Σx² and keeps every job it was given.
-#[derive(Default)]
-struct Recorder(std::sync::Mutex<Vec<Job>>);
-
-impl Evaluator for Recorder {
-    fn evaluate(&self, jobs: &[Job]) -> Result<Vec<Outcome>, EvalError> {
-        self.0.lock().unwrap().extend_from_slice(jobs);
-        Ok(jobs
-            .iter()
-            .map(|j| Outcome {
-                fitness: -j.genes.iter().map(|g| f64::from(*g).powi(2)).sum::<f64>(),
-                distance_m: 0.0,
-                speed_mps: 0.0,
-                survived_s: j.episode_s,
-                heading_rad: 0.0,
-                fell: false,
-            })
-            .collect())
-    }
-}
-
 /// The noise seeds of each genome in each generation of a 3-generation run.
 fn seeds_per_genome(common: bool) -> Vec<Vec<Vec<u64>>> {
     let tmp = tempfile::tempdir().unwrap();
@@ -296,12 +278,12 @@ fn seeds_per_genome(common: bool) -> Vec<Vec<Vec<u64>>> {
     config.fitness.common_seeds = common;
     config.fitness.quiet_generations = 0;
     let (pop, k) = (config.search.population, config.fitness.seeds_per_genome);
-    let ev = Recorder::default();
+    let ev = Scorer::new(0.0);
     let mut run = Run::create(&tmp.path().join("r"), config).unwrap();
     for _ in 0..3 {
         run.step(&ev).unwrap();
     }
-    let jobs = ev.0.into_inner().unwrap();
+    let jobs = ev.batches.into_inner().unwrap().concat();
     assert_eq!(jobs.len(), 3 * pop * k);
     jobs.chunks(pop * k)
         .map(|g| {
@@ -335,7 +317,7 @@ fn quiet_generations_run_one_noise_free_episode_per_genome_then_start_the_best_a
     let mut config = tiny_walk(StrategyKind::Cmaes);
     config.fitness.quiet_generations = 2;
     let (pop, k) = (config.search.population, config.fitness.seeds_per_genome);
-    let ev = Recorder::default();
+    let ev = Scorer::new(0.0);
     let mut run = Run::create(&tmp.path().join("r"), config).unwrap();
     for _ in 0..2 {
         run.step(&ev).unwrap();
@@ -344,7 +326,7 @@ fn quiet_generations_run_one_noise_free_episode_per_genome_then_start_the_best_a
     assert_eq!(ck.best.as_ref().map(|b| b.generation < 2), Some(true));
     assert!(!ck.hall.is_empty());
     run.step(&ev).unwrap();
-    let jobs = ev.0.into_inner().unwrap();
+    let jobs = ev.batches.into_inner().unwrap().concat();
     assert_eq!(jobs.len(), 2 * pop + pop * k);
     assert!(jobs[..2 * pop].iter().all(|j| j.quiet));
     assert!(jobs[2 * pop..].iter().all(|j| !j.quiet));

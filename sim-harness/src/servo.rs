@@ -50,7 +50,6 @@ pub const DATASHEET_VOLTAGE_V: f32 = 12.0;
 /// This is `servo_bus`'s conversion. An episode's goals go through [`goal_limits`]
 /// instead, which also clamps them to the joint's limits as the player does.
 pub fn rad_to_raw(rad: f32) -> u16 {
-    use servo_bus::registers::PositionTicks;
     match PositionTicks::from_radians(rad) {
         Some(t) => t.0,
         None if rad.is_nan() => POSITION_CENTRE_RAW,
@@ -61,7 +60,7 @@ pub fn rad_to_raw(rad: f32) -> u16 {
 
 /// Converts a raw position to a joint angle (`servo_bus`'s conversion).
 pub fn raw_to_rad(raw: u16) -> f32 {
-    servo_bus::registers::PositionTicks(raw).to_radians()
+    PositionTicks(raw).to_radians()
 }
 
 /// The effective compliance slope of a register value: the e-manual's 7 steps
@@ -551,21 +550,19 @@ mod props {
 }
 
 /// The goal limits of a joint layout, as the player and the firmware take them
-/// (`servo_bus::startup::check_all`): the ticks inside each joint's range. A simulated
+/// (`servo_bus::startup::check_all`): the ticks nearest each joint's limits. A simulated
 /// episode turns every target into [`GoalLimits::goal`] of these, the very tick the bus
 /// carries, so a goal at a joint limit is the same tick in the sim and on a robot.
 /// `None` if a joint's range holds no tick or its servo ID is not a servo's.
 pub fn goal_limits<const J: usize>(layout: &JointLayout<J>) -> Option<[GoalLimits; J]> {
-    let mut limits = [GoalLimits {
-        id: servo_bus::Id::BROADCAST,
-        min: PositionTicks::CENTER,
-        max: PositionTicks::CENTER,
-    }; J];
-    for (l, j) in limits.iter_mut().zip(&layout.joints) {
-        *l =
-            GoalLimits::from_radians(servo_bus::Id::servo(j.servo_id).ok()?, j.min_rad, j.max_rad)?;
-    }
-    Some(limits)
+    let limits: Vec<GoalLimits> = layout
+        .joints
+        .iter()
+        .map(|j| {
+            GoalLimits::from_radians(servo_bus::Id::servo(j.servo_id).ok()?, j.min_rad, j.max_rad)
+        })
+        .collect::<Option<_>>()?;
+    limits.try_into().ok()
 }
 
 /// The goal packets on their way to the servos, shared by both engines: a packet sent at
