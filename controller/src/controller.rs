@@ -5,7 +5,7 @@ use crate::NUM_NEURONS;
 use crate::genome::{Genome, GenomeFileError};
 use crate::layout::{JointLayout, LayoutError, Side};
 use crate::math::MathBackend;
-use crate::sensors::{self, Entrainment, Feedback, SENSOR_INPUTS, Sensors};
+use crate::sensors::{self, Attitude, Entrainment, Feedback, SENSOR_INPUTS, Sensors};
 
 /// The oscillator's initial activation, as in the paper's Fig. 4: a = (0.01, 0.0).
 /// The origin is a fixed point of `tanh(Ω a)`, so the state must start off it.
@@ -75,6 +75,7 @@ pub struct Controller<const J: usize> {
     entrainment: Entrainment,
     entrained: bool,
     gyro_bias_raw: [i16; 3],
+    attitude: Option<Attitude>,
     yaw_rad: f32,
     inputs: [f32; SENSOR_INPUTS],
     layout: JointLayout<J>,
@@ -128,6 +129,7 @@ impl<const J: usize> Controller<J> {
             entrainment: *genome.entrainment(),
             entrained: genome.is_entrained(),
             gyro_bias_raw: [0; 3],
+            attitude: None,
             yaw_rad: 0.0,
             inputs: [0.0; SENSOR_INPUTS],
             layout: *layout,
@@ -143,11 +145,12 @@ impl<const J: usize> Controller<J> {
         c
     }
 
-    /// Back to step 0: the initial activation, the starting pose, the integrated yaw at
-    /// 0 and no inputs. The gyro bias is kept.
+    /// Back to step 0: the initial activation, the starting pose, no attitude (the yaw at
+    /// 0) and no inputs. The gyro bias is kept.
     pub fn reset(&mut self) {
         self.tick = 0;
         self.a = INITIAL_ACTIVATION;
+        self.attitude = None;
         self.yaw_rad = 0.0;
         self.inputs = [0.0; SENSOR_INPUTS];
         self.compute_outputs();
@@ -167,13 +170,27 @@ impl<const J: usize> Controller<J> {
         self.gyro_bias_raw = bias_raw;
     }
 
-    /// One net update with sensor readings: the yaw rate is integrated over one update
-    /// period into the heading, then the oscillator steps and the outputs weigh the
+    /// One net update with sensor readings: the torso's attitude is carried over the
+    /// update period on the gyro's rates (the mean of the period's samples if the
+    /// readings carry their sums, [`Sensors::gyro_sum`], else the one reading) and its
+    /// tilt corrected towards gravity ([`sensors::Attitude`]); its yaw is the heading the
+    /// error is taken against. At the first update the attitude starts level with the
+    /// accelerometer and yaw 0. Then the oscillator steps and the outputs weigh the
     /// inputs (see the type's docs). Returns the new joint targets.
     pub fn step_with(&mut self, sensors: &Sensors) -> &[f32; J] {
         let period = self.update_period_s();
-        let yaw_rate = sensors::gyro_rad_s(sensors.gyro_raw[2], self.gyro_bias_raw[2]);
-        self.yaw_rad = sensors::wrap_pi(self.yaw_rad + yaw_rate * period);
+        let bias = self.gyro_bias_raw;
+        match self.attitude.as_mut() {
+            None => self.attitude = Some(Attitude::from_accel(sensors.accel_raw)),
+            Some(att) => {
+                let rates = match sensors.gyro_sum.mean_rad_s(bias) {
+                    Some(mean) => mean,
+                    None => [0, 1, 2].map(|k| sensors::gyro_rad_s(sensors.gyro_raw[k], bias[k])),
+                };
+                att.step(rates, period, sensors.accel_raw);
+            }
+        }
+        self.yaw_rad = self.attitude.map_or(0.0, |a| a.yaw_rad());
         self.inputs = sensors::inputs(sensors, self.gyro_bias_raw, self.yaw_rad);
         self.step()
     }
@@ -239,9 +256,15 @@ impl<const J: usize> Controller<J> {
         &self.inputs
     }
 
-    /// The yaw integrated from the gyro since step 0, radians in (−π, π].
+    /// The heading the controller estimates: the yaw of its attitude since the first
+    /// [`Controller::step_with`], radians in (−π, π].
     pub fn yaw_rad(&self) -> f32 {
         self.yaw_rad
+    }
+
+    /// The attitude the controller estimates, once [`Controller::step_with`] ran.
+    pub fn attitude(&self) -> Option<&Attitude> {
+        self.attitude.as_ref()
     }
 
     /// Whether the genome weighs its sensors (in its output neurons, its oscillator or

@@ -17,7 +17,9 @@ pub use controller::{Controller, ControllerError, INITIAL_ACTIVATION};
 pub use genome::{Genome, GenomeBytes, GenomeError, GenomeFile, GenomeFileError};
 pub use layout::{BIOLOID_19, BIOLOID_JOINTS, Joint, JointLayout, LayoutError, Side};
 pub use math::MathBackend;
-pub use sensors::{Entrainment, Feedback, OSCILLATOR_INPUTS, SENSOR_INPUTS, Sensors};
+pub use sensors::{
+    Attitude, Entrainment, Feedback, GyroSum, OSCILLATOR_INPUTS, SENSOR_INPUTS, Sensors,
+};
 
 /// Output neurons: 9 left/right pairs plus 1 centre joint share 10 neurons (paper, section 3).
 pub const NUM_NEURONS: usize = 10;

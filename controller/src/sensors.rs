@@ -20,11 +20,26 @@
 //! | 4 | tilt, pitch | rad | `atan2(−a_x, √(a_y² + a_z²))` |
 //! | 5 | left foot load | fraction of full scale, signed | left ankle pitch Present Load |
 //! | 6 | right foot load | fraction of full scale, signed | right ankle pitch Present Load |
-//! | 7 | heading error | rad, in (−π, π] | setpoint − integrated yaw rate |
+//! | 7 | heading error | rad, in (−π, π] | setpoint − the yaw of the estimated attitude ([`Attitude`]) |
 //!
 //! Axes are the robot frame of [`crate::layout`]: x forward, y left, z up; the IMU is
 //! mounted with its axes on the robot's. Rates are gyro readings minus the bias measured
 //! at start-up ([`crate::Controller::set_gyro_bias_raw`]).
+//!
+//! # The heading
+//! The heading the error is taken against is the yaw of the torso's attitude, which the
+//! controller carries from update to update on all three gyro axes, with gravity from the
+//! accelerometer pulling its tilt back ([`Attitude`]). Two things it needs from the reader:
+//! - **Every sample.** A reader that sums the gyro's samples between two net updates
+//!   ([`GyroSum`]: the bus IMU's running sums, or an MPU-6050's FIFO) gives the period's
+//!   mean rate. The torso's rates have impacts well above the 5 Hz a 10 Hz net update can
+//!   sample: one reading per update put the heading 10–40° off within 30 s on most seeds
+//!   (`docs/experiments.md`, 2026-12-18 (night)). Without sums (no samples) the one reading
+//!   stands for the period.
+//! - **All three axes.** A walking torso sways in roll and pitch, which turns its own z
+//!   axis around the vertical: the yaw rate alone, integrated, drifted 40–110° from the
+//!   heading in 120 s with a perfect bias; the attitude stayed within 7–13°
+//!   (`docs/experiments.md`, 2026-12-22).
 //!
 //! # Mirroring (the sagittal symmetry)
 //! The left side of the robot sees the mirror image of what the right side sees, so the
@@ -81,6 +96,160 @@ pub struct Sensors {
     /// heading at start-up. Not a sensor but a command, carried here so that everything
     /// that changes the targets is one value that can be recorded and replayed.
     pub heading_setpoint_cdeg: i16,
+    /// The gyro samples the IMU took since the previous net update, summed per axis; no
+    /// samples when the reader has no sums (see the module docs, "The heading").
+    pub gyro_sum: GyroSum,
+}
+
+/// The sums of the gyro's samples (X, Y, Z) over one net update period, raw LSB, and how
+/// many samples they hold. The reader forms them from running sums and a sample counter,
+/// all wrapping, as the difference of two readings.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct GyroSum {
+    /// Σ GYRO_XOUT, Σ GYRO_YOUT, Σ GYRO_ZOUT over the samples, LSB at ±250 °/s (wrapping in
+    /// i32: 2³¹ LSB is 4.5 hours of full-scale rate at 100 Hz, far beyond one net period).
+    pub sum_raw: [i32; 3],
+    /// Samples in the sums; 0 for none.
+    pub samples: u16,
+}
+
+impl GyroSum {
+    /// No samples: the controller takes the one reading as the period's rate instead.
+    pub const NONE: GyroSum = GyroSum {
+        sum_raw: [0; 3],
+        samples: 0,
+    };
+
+    /// The sums between running sums and a sample count read now and the ones read at the
+    /// previous net update, all wrapping (the bus IMU's registers 24–37).
+    pub fn between(
+        now_sum: [i32; 3],
+        now_count: u16,
+        before_sum: [i32; 3],
+        before_count: u16,
+    ) -> GyroSum {
+        GyroSum {
+            sum_raw: [0, 1, 2].map(|k| now_sum[k].wrapping_sub(before_sum[k])),
+            samples: now_count.wrapping_sub(before_count),
+        }
+    }
+
+    /// The mean rates of the samples less `bias_raw`, rad/s per axis; `None` without
+    /// samples. The difference is taken in i64, so no sum or bias overflows.
+    pub fn mean_rad_s(&self, bias_raw: [i16; 3]) -> Option<[f32; 3]> {
+        if self.samples == 0 {
+            return None;
+        }
+        let n = i64::from(self.samples);
+        Some([0, 1, 2].map(|k| {
+            let counts = i64::from(self.sum_raw[k]) - n * i64::from(bias_raw[k]);
+            // Exact in f32 up to 2^24 counts, which a net period of real samples is far
+            // below; beyond it `as` rounds to nearest, the same on every target.
+            let mean = counts as f32 / f32::from(self.samples);
+            mean / GYRO_LSB_PER_DPS * DEG_TO_RAD
+        }))
+    }
+}
+
+/// How fast the attitude's tilt is pulled towards the accelerometer's gravity, per second
+/// of the error (a complementary filter: gravity corrects the gyro's roll and pitch
+/// drift over a few seconds, the gyro carries the attitude through the walk's
+/// accelerations, which swamp the accelerometer from one update to the next). Chosen
+/// from a replay of the simulated IMU (`docs/experiments.md`, 2026-12-22): 0.5 s⁻¹
+/// kept the heading of five seeds within 7–13° over 120 s with a 45° turn; without the
+/// correction the attitude tipped over within 30 s.
+pub const TILT_CORRECTION_PER_S: f32 = 0.5;
+
+/// The torso's attitude as the controller estimates it from the IMU: a unit quaternion
+/// `[x, y, z, w]`, torso to world, with yaw 0 at the first reading. Integrated from the
+/// gyro's three axes at every net update (the mean rate of the period's samples), tilt
+/// corrected towards gravity ([`TILT_CORRECTION_PER_S`]). The heading is its yaw (of the
+/// torso's x axis), which is what the robot turns by: a torso that sways in roll and
+/// pitch while it walks turns its own z axis around the vertical, so the yaw rate
+/// alone, integrated, is not the heading (off by 40–110° in 120 s on five seeds, with a
+/// perfect bias; the same entry).
+///
+/// Mirror-exact: the estimate of the mirrored readings is the mirror image (x and z
+/// negated), bit for bit, because every operation is odd or even in the mirrored
+/// components and IEEE-754 rounds symmetrically.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Attitude {
+    q: [f32; 4],
+}
+
+impl Attitude {
+    /// Level with yaw 0 from an accelerometer reading: roll and pitch of [`tilt_rad`].
+    pub fn from_accel(accel_raw: [i16; 3]) -> Attitude {
+        let (roll, pitch) = tilt_rad(accel_raw);
+        let (sr, cr) = (libm::sinf(roll / 2.0), libm::cosf(roll / 2.0));
+        let (sp, cp) = (libm::sinf(pitch / 2.0), libm::cosf(pitch / 2.0));
+        // q = q_pitch(y) ⊗ q_roll(x), yaw 0 (Z-Y-X Euler angles).
+        Attitude {
+            q: [sr * cp, cr * sp, -(sr * sp), cr * cp],
+        }
+    }
+
+    /// The quaternion `[x, y, z, w]`.
+    pub fn quaternion(&self) -> [f32; 4] {
+        self.q
+    }
+
+    /// The yaw of the torso's x axis, radians in (−π, π].
+    pub fn yaw_rad(&self) -> f32 {
+        let [x, y, z, w] = self.q;
+        wrap_pi(libm::atan2f(
+            2.0 * (x * y + w * z),
+            1.0 - 2.0 * (y * y + z * z),
+        ))
+    }
+
+    /// One period `dt_s` at the body rates `rates` (rad/s, bias removed), then the tilt
+    /// pulled towards the accelerometer's gravity. A zero accelerometer reading (garbage)
+    /// corrects nothing.
+    pub fn step(&mut self, rates: [f32; 3], dt_s: f32, accel_raw: [i16; 3]) {
+        self.rotate_body(rates.map(|w| w * dt_s));
+        let [ax, ay, az] = accel_raw.map(f32::from);
+        let norm = libm::sqrtf(ax * ax + ay * ay + az * az);
+        if norm > 0.0 {
+            let meas = [ax / norm, ay / norm, az / norm];
+            let [x, y, z, w] = self.q;
+            // The world's up in the torso frame, as the estimate has it.
+            let up = [
+                2.0 * (x * z - w * y),
+                2.0 * (y * z + w * x),
+                1.0 - 2.0 * (x * x + y * y),
+            ];
+            let e = [
+                up[1] * meas[2] - up[2] * meas[1],
+                up[2] * meas[0] - up[0] * meas[2],
+                up[0] * meas[1] - up[1] * meas[0],
+            ];
+            let k = TILT_CORRECTION_PER_S * dt_s;
+            self.rotate_body(e.map(|c| -(k * c)));
+        }
+    }
+
+    /// `q ← q ⊗ exp(r / 2)` for a rotation vector `r` in the torso frame, renormalised.
+    fn rotate_body(&mut self, r: [f32; 3]) {
+        let angle = libm::sqrtf(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+        if angle == 0.0 || !angle.is_finite() {
+            return;
+        }
+        let s = libm::sinf(angle / 2.0) / angle;
+        let d = [r[0] * s, r[1] * s, r[2] * s, libm::cosf(angle / 2.0)];
+        let [ax, ay, az, aw] = self.q;
+        let [bx, by, bz, bw] = d;
+        let q = [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ];
+        let n = libm::sqrtf(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+        if n > 0.0 && n.is_finite() {
+            self.q = q.map(|c| c / n);
+        }
+    }
 }
 
 impl Sensors {
@@ -91,13 +260,15 @@ impl Sensors {
         accel_raw: [0, 0, ACCEL_LSB_PER_G],
         foot_load_raw: [0; 2],
         heading_setpoint_cdeg: 0,
+        gyro_sum: GyroSum::NONE,
     };
 }
 
 impl Sensors {
     /// The readings of the mirror-image robot (through its sagittal plane, y → −y): gyro
-    /// X and Z and accelerometer Y negated, the feet swapped, the heading setpoint
-    /// negated. Negation saturates at `i16::MIN`.
+    /// X and Z and accelerometer Y negated, the feet swapped, the heading setpoint and the
+    /// gyro X and Z sums negated. Negation saturates at `i16::MIN` (`i32::MIN` for the
+    /// sums).
     pub fn mirrored(&self) -> Sensors {
         let [gx, gy, gz] = self.gyro_raw;
         let [ax, ay, az] = self.accel_raw;
@@ -107,6 +278,14 @@ impl Sensors {
             accel_raw: [ax, ay.saturating_neg(), az],
             foot_load_raw: [right, left],
             heading_setpoint_cdeg: self.heading_setpoint_cdeg.saturating_neg(),
+            gyro_sum: GyroSum {
+                sum_raw: [
+                    self.gyro_sum.sum_raw[0].saturating_neg(),
+                    self.gyro_sum.sum_raw[1],
+                    self.gyro_sum.sum_raw[2].saturating_neg(),
+                ],
+                samples: self.gyro_sum.samples,
+            },
         }
     }
 }
@@ -399,6 +578,132 @@ mod tests {
         };
         let x = inputs(&s, [0; 3], 0.0);
         assert!((x[7] - PI / 4.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_gyro_sum_is_the_difference_of_two_wrapping_readings() {
+        let s = GyroSum::between([i32::MIN + 5, 7, -3], 3, [i32::MAX - 4, 0, 4], 65533);
+        assert_eq!(
+            s,
+            GyroSum {
+                sum_raw: [10, 7, -7],
+                samples: 6
+            }
+        );
+        assert_eq!(GyroSum::NONE.mean_rad_s([0; 3]), None);
+        // Ten samples of 131 + bias 7 on z: 1 °/s once the bias is taken off.
+        let s = GyroSum {
+            sum_raw: [0, 0, 10 * 138],
+            samples: 10,
+        };
+        let r = s.mean_rad_s([0, 0, 7]).unwrap();
+        assert!((r[2] - DEG_TO_RAD).abs() < 1e-7, "{r:?}");
+        assert_eq!(r[0], 0.0);
+        // The bias is taken off in i64: no overflow at the extremes.
+        let s = GyroSum {
+            sum_raw: [i32::MIN; 3],
+            samples: u16::MAX,
+        };
+        assert!(s.mean_rad_s([i16::MAX; 3]).unwrap()[1] < -8.7);
+        let m = Sensors {
+            gyro_sum: GyroSum {
+                sum_raw: [i32::MIN, 5, i32::MIN],
+                samples: 2,
+            },
+            ..Sensors::LEVEL
+        }
+        .mirrored();
+        assert_eq!(
+            m.gyro_sum,
+            GyroSum {
+                sum_raw: [i32::MAX, 5, i32::MAX],
+                samples: 2
+            }
+        );
+    }
+
+    /// 1 g of gravity in the torso frame of a torso rolled by `roll` (radians).
+    fn rolled_gravity(roll: f32) -> [i16; 3] {
+        let g = f32::from(ACCEL_LSB_PER_G);
+        [0.0, g * roll.sin(), g * roll.cos()].map(|x| x.round() as i16)
+    }
+
+    #[test]
+    fn a_tilted_torso_turning_about_the_vertical_gets_the_whole_turn() {
+        // Rolled by 20°, turning at 10 °/s about the world's vertical: the gyro reads the
+        // turn split over its y and z axes, (0, ω sin 20°, ω cos 20°). The yaw rate
+        // alone would give 94 % of the turn.
+        let roll = 20f32.to_radians();
+        let w = 10f32.to_radians();
+        let mut att = Attitude::from_accel(rolled_gravity(roll));
+        assert!(att.yaw_rad().abs() < 1e-6);
+        for _ in 0..90 {
+            att.step(
+                [0.0, w * roll.sin(), w * roll.cos()],
+                0.1,
+                rolled_gravity(roll),
+            );
+        }
+        let deg = att.yaw_rad().to_degrees();
+        assert!((deg - 90.0).abs() < 0.2, "{deg}");
+    }
+
+    #[test]
+    fn gravity_pulls_a_drifted_tilt_back_and_leaves_the_yaw() {
+        // A gyro roll bias of 2 °/s the calibration missed, on a level torso: without
+        // gravity the roll would reach 20° in 10 s; the correction holds it at
+        // 2 °/s / 0.5 s⁻¹ = 4°, and the yaw stays put.
+        let level = [0, 0, ACCEL_LSB_PER_G];
+        let mut att = Attitude::from_accel(level);
+        for _ in 0..300 {
+            att.step([2f32.to_radians(), 0.0, 0.0], 0.1, level);
+        }
+        let [x, y, z, w] = att.quaternion();
+        let roll = libm::atan2f(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y));
+        assert!(
+            (roll.to_degrees() - 4.0).abs() < 0.3,
+            "{}",
+            roll.to_degrees()
+        );
+        assert!(att.yaw_rad().abs() < 1e-3, "{}", att.yaw_rad());
+        // A zero reading (a dead accelerometer) corrects nothing and breaks nothing.
+        let before = att;
+        att.step([0.0; 3], 0.1, [0; 3]);
+        assert_eq!(att, before);
+    }
+
+    #[test]
+    fn the_attitude_of_the_mirror_image_is_the_mirror_image_bit_for_bit() {
+        let accel = [-900, 2100, 16000];
+        let mut a = Attitude::from_accel(accel);
+        let mut m = Attitude::from_accel([accel[0], -accel[1], accel[2]]);
+        for t in 0..200 {
+            let f = t as f32;
+            let rates = [
+                0.3 * (0.7 * f).sin(),
+                0.2 * (1.1 * f).cos(),
+                0.1 + 0.4 * (0.3 * f).sin(),
+            ];
+            let acc = [
+                (f * 37.0) as i16 % 700,
+                1500 - (f * 13.0) as i16 % 900,
+                16100,
+            ];
+            a.step(rates, 0.1, acc);
+            m.step(
+                [-rates[0], rates[1], -rates[2]],
+                0.1,
+                [acc[0], -acc[1], acc[2]],
+            );
+            let [x, y, z, w] = a.quaternion();
+            assert_eq!(
+                [-x, y, -z, w].map(f32::to_bits),
+                m.quaternion().map(f32::to_bits),
+                "update {t}"
+            );
+            assert_eq!((-a.yaw_rad()).to_bits(), m.yaw_rad().to_bits());
+        }
+        assert!(a.yaw_rad().abs() > 0.1, "it turned: {}", a.yaw_rad());
     }
 
     #[test]

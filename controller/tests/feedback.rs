@@ -2,7 +2,7 @@
 //! unchanged, bit for bit; the mirror-image robot gets the mirror-image gait.
 
 use controller::{
-    BIOLOID_19, BioloidController, Entrainment, Feedback, Genome, GenomeFile, MathBackend,
+    BIOLOID_19, BioloidController, Entrainment, Feedback, Genome, GenomeFile, GyroSum, MathBackend,
     OSCILLATOR_INPUTS, SENSOR_INPUTS, Sensors,
 };
 
@@ -26,6 +26,11 @@ fn readings(t: u32) -> Sensors {
         accel_raw: [w(4) / 16, w(5) / 16, 16384 + w(6) / 64],
         foot_load_raw: [(w(7) as u16) % 2048, (w(8) as u16) % 2048],
         heading_setpoint_cdeg: w(9) / 4,
+        // Every third update without a sum, the others with 9–11 samples.
+        gyro_sum: GyroSum {
+            sum_raw: [i32::from(w(10)), i32::from(w(11)), i32::from(w(12))],
+            samples: [0, 9, 11][(t % 3) as usize],
+        },
     }
 }
 
@@ -198,12 +203,13 @@ fn the_heading_is_integrated_from_the_yaw_rate() {
     let g = closed_loop_genome();
     let mut c = controller(&g);
     c.set_gyro_bias_raw([0, 0, 131]);
-    // 131 LSB per °/s over the bias: 10 °/s for 30 updates of 0.1 s is 30°.
+    // 131 LSB per °/s over the bias: 10 °/s for the 30 periods after the first update
+    // (which starts the attitude) is 30°.
     let turning = Sensors {
         gyro_raw: [0, 0, 131 * 11],
         ..Sensors::LEVEL
     };
-    for _ in 0..30 {
+    for _ in 0..31 {
         c.step_with(&turning);
     }
     let deg = c.yaw_rad().to_degrees();
@@ -212,4 +218,50 @@ fn the_heading_is_integrated_from_the_yaw_rate() {
     assert!((c.inputs()[7].to_degrees() + 30.0).abs() < 1e-3);
     c.reset();
     assert_eq!(c.yaw_rad(), 0.0);
+}
+
+#[test]
+fn with_a_sum_the_heading_is_the_integral_of_the_mean_of_the_samples() {
+    let g = closed_loop_genome();
+    let mut c = controller(&g);
+    c.set_gyro_bias_raw([0, 0, 131]);
+    // The latest reading says 0 °/s over the bias, but the period's ten samples had a
+    // mean of 20 °/s over it (an impact between two updates): 30 periods are 60°.
+    let kicked = Sensors {
+        gyro_raw: [0, 0, 131],
+        gyro_sum: GyroSum {
+            sum_raw: [0, 0, 131 * 21 * 10],
+            samples: 10,
+        },
+        ..Sensors::LEVEL
+    };
+    for _ in 0..31 {
+        c.step_with(&kicked);
+    }
+    let deg = c.yaw_rad().to_degrees();
+    assert!((deg - 60.0).abs() < 1e-3, "{deg}");
+    // The mean, not the sum: 11 samples of the same rate integrate to the same heading.
+    let mut d = controller(&g);
+    d.set_gyro_bias_raw([0, 0, 131]);
+    let eleven = Sensors {
+        gyro_sum: GyroSum {
+            sum_raw: [0, 0, 131 * 21 * 11],
+            samples: 11,
+        },
+        ..kicked
+    };
+    for _ in 0..31 {
+        d.step_with(&eleven);
+    }
+    assert_eq!(d.yaw_rad().to_bits(), c.yaw_rad().to_bits());
+    // Without samples the one reading stands for the period: it says 0 °/s.
+    let mut e = controller(&g);
+    e.set_gyro_bias_raw([0, 0, 131]);
+    for _ in 0..31 {
+        e.step_with(&Sensors {
+            gyro_sum: GyroSum::NONE,
+            ..kicked
+        });
+    }
+    assert_eq!(e.yaw_rad(), 0.0);
 }

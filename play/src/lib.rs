@@ -196,12 +196,13 @@ pub fn csv_row(sample: &Sample) -> String {
 }
 
 /// The CSV header matching [`sensors_csv_row`].
-pub const SENSORS_CSV_HEADER: &str = "update,wall_s,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z,load_left_raw,load_right_raw,heading_setpoint_cdeg,bus_time_us,reused";
+pub const SENSORS_CSV_HEADER: &str = "update,wall_s,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z,load_left_raw,load_right_raw,heading_setpoint_cdeg,gyro_x_sum,gyro_y_sum,gyro_z_sum,gyro_samples,bus_time_us,reused";
 
 /// One net update's sensor readings (a closed-loop genome's `Event::Sensed`) as a CSV
 /// line, without the newline: the update's number from 1, the host's seconds since the
-/// player started (before the servo check), the raw readings as the controller gets them,
-/// the reads' bus time, and whether a missed read was filled with its last good value (1)
+/// player started (before the servo check), the raw readings as the controller gets them
+/// (with the gyro samples since the last update, summed per axis, and their number), the reads'
+/// bus time, and whether a missed read was filled with its last good value (1)
 /// or not (0).
 pub fn sensors_csv_row(
     update: u64,
@@ -213,9 +214,11 @@ pub fn sensors_csv_row(
     let [gx, gy, gz] = sensors.gyro_raw;
     let [ax, ay, az] = sensors.accel_raw;
     let [ll, lr] = sensors.foot_load_raw;
+    let [sx, sy, sz] = sensors.gyro_sum.sum_raw;
     format!(
-        "{update},{wall_s:.6},{gx},{gy},{gz},{ax},{ay},{az},{ll},{lr},{},{},{}",
+        "{update},{wall_s:.6},{gx},{gy},{gz},{ax},{ay},{az},{ll},{lr},{},{sx},{sy},{sz},{},{},{}",
         sensors.heading_setpoint_cdeg,
+        sensors.gyro_sum.samples,
         bus_time.as_micros(),
         u8::from(reused)
     )
@@ -276,8 +279,8 @@ impl Timing {
     }
 }
 
-/// The sensor reads' bus time in one line: `imu+loads 0.90 ms/update (min 0.90, max
-/// 0.92) = 0.9 % of the 100 ms net period, bias [..] from 32 readings, 0 reused`.
+/// The sensor reads' bus time in one line: `imu+loads 1.04 ms/update (min 1.04, max
+/// 1.06) = 1.0 % of the 100 ms net period, bias [..] from 32 readings, 0 reused`.
 pub fn sensor_summary(s: &SensorStats) -> String {
     let ms = |d: Duration| d.as_secs_f64() * 1e3;
     format!(

@@ -37,7 +37,7 @@ const EXIT_NO_IMU: u8 = 6;
 ///
 /// A closed-loop genome (one with sensor coupling weights) also needs the IMU on
 /// the bus at ID 100 (sim-harness serve has one): its gyro bias is measured
-/// standing still after the ramp, and before every net update the IMU and both
+/// just after torque on, before the ramp (keep the robot still then), and before every net update the IMU and both
 /// ankle-pitch servos' Present Load are read. It walks the heading --heading-deg;
 /// while it walks, type a line on stdin to turn:
 ///   h 30          walk 30° to the left of the start heading (counterclockwise)

@@ -254,6 +254,9 @@ impl servo_bus::virtual_bus::ServoPlant for ImuPlant {
         self.servos.advance(tables, dt);
         self.count = self.count.wrapping_add(1);
         let reading = servo_bus::imu::ImuReading {
+            // Every sample reads (12, -34, 56), so the running sums grow by that per count
+            // (the test ends long before the count wraps).
+            gyro_sum: [12, -34, 56].map(|g| i32::from(self.count) * g),
             sample_count: self.count,
             gyro_raw: [12, -34, 56],
             accel_raw: [-100, 200, 16300],
@@ -298,13 +301,19 @@ fn a_closed_loop_walk_logs_its_sensor_readings_per_net_update() {
         .collect();
     assert_eq!(rows.len() as u64, updates, "{text}");
     for (k, r) in rows.iter().enumerate() {
-        assert_eq!(r.len(), 13, "{r:?}");
+        assert_eq!(r.len(), 17, "{r:?}");
         assert_eq!(r[0], (k + 1).to_string());
         // The device's registers, as the controller gets them; the heading in cdeg.
         assert_eq!(&r[2..8], ["12", "-34", "56", "-100", "200", "16300"]);
         assert_eq!(r[10], "1250");
-        assert!(r[11].parse::<u64>().unwrap() > 0, "{r:?}");
-        assert_eq!(r[12], "0");
+        // The samples since the last update, every one of them (12, -34, 56).
+        let samples: i32 = r[14].parse().unwrap();
+        assert!(samples > 0, "{r:?}");
+        for (k, g) in [12, -34, 56].into_iter().enumerate() {
+            assert_eq!(r[11 + k].parse::<i32>().unwrap(), g * samples, "{r:?}");
+        }
+        assert!(r[15].parse::<u64>().unwrap() > 0, "{r:?}");
+        assert_eq!(r[16], "0");
     }
     assert!(!scratch("sensors.csv.part").exists());
 

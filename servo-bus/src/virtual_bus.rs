@@ -131,7 +131,8 @@ impl ControlTable {
 
     /// Whether Torque Enable is 1.
     pub fn torque_enabled(&self) -> bool {
-        self.get(&registers::TORQUE_ENABLE) != 0
+        // An IMU has no motor: its address 24 is data (`crate::imu`).
+        self.kind == DeviceKind::Ax12 && self.get(&registers::TORQUE_ENABLE) != 0
     }
 
     /// Wheel mode: "CW = CCW = 0".
@@ -893,6 +894,7 @@ mod tests {
         );
         assert_eq!(&reply[5..7], &[0x50, 0x60]);
         let sample = ImuReading {
+            gyro_sum: [-70_000, 3, 1 << 20],
             sample_count: 7,
             gyro_raw: [-131, 0, 1310],
             accel_raw: [12, -34, 16384],
@@ -909,7 +911,7 @@ mod tests {
             },
         );
         assert_eq!(error_of(&reply), StatusError::empty());
-        assert_eq!(ImuReading::parse(&reply[5..5 + 14]), Some(sample));
+        assert_eq!(ImuReading::parse(&reply[5..5 + 26]), Some(sample));
         // Its data is read only, and its table ends where a servo's does.
         let e = request(
             &mut vb,

@@ -606,7 +606,7 @@ impl Episode {
                 self.odometry.follow(self.world.as_ref(), setpoint);
             }
             let tc = self.profile.map(|_| Instant::now());
-            let targets: [f32; BIOLOID_JOINTS] = match &self.sensors {
+            let targets: [f32; BIOLOID_JOINTS] = match &mut self.sensors {
                 Some(rig) => {
                     let readings = rig.read(self.world.as_ref(), heading);
                     *self.controller.step_with(&readings)
@@ -650,7 +650,7 @@ impl Episode {
             p.world_s += tw.elapsed().as_secs_f64();
         }
         if let Some(rig) = self.sensors.as_mut() {
-            rig.update(self.world.as_ref(), self.phase == Phase::Settle);
+            rig.update(self.world.as_ref());
         }
         match self.phase {
             Phase::Settle => {
@@ -679,8 +679,10 @@ impl Episode {
     }
 
     fn start_run(&mut self) {
-        if let Some(rig) = &self.sensors {
+        if let Some(rig) = &mut self.sensors {
             self.controller.set_gyro_bias_raw(rig.gyro_bias_raw());
+            // The first net update's gyro sums start here, at the settle's end.
+            rig.mark_read();
         }
         self.odometry.start(self.world.as_ref());
         if let Some((_, r)) = self.recording.as_mut() {

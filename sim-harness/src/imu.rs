@@ -108,6 +108,10 @@ pub struct ImuSample {
     pub accel_raw: [i16; 3],
     /// Samples taken since power-on, wrapping.
     pub count: u16,
+    /// Σ GYRO_XOUT, Σ GYRO_YOUT, Σ GYRO_ZOUT over every sample taken since power-on,
+    /// wrapping: what the bus IMU's registers 24–35 hold and the firmware's MPU-6050
+    /// source sums from the chip's FIFO.
+    pub gyro_sum: [i32; 3],
 }
 
 /// The torso's motion in one physics step, world frame (z up).
@@ -256,19 +260,25 @@ impl Imu {
 
         let period = 1.0 / spec.sample_rate_hz;
         self.since_sample_s += dt_s;
-        let mut taken = false;
+        let mut taken = 0u16;
         while self.since_sample_s >= period {
             self.since_sample_s -= period;
             self.sample.count = self.sample.count.wrapping_add(1);
-            taken = true;
+            taken = taken.wrapping_add(1);
         }
-        if taken {
+        if taken > 0 {
             let (gn, an) = (spec.gyro_noise_rms_dps(), spec.accel_noise_rms_g());
             for k in 0..3 {
                 let g = self.gyro_filtered_dps[k] + gn * normal(&mut self.rng);
                 let a = self.accel_filtered_g[k] + an * normal(&mut self.rng);
                 self.sample.gyro_raw[k] = quantise(g * spec.gyro_lsb_per_dps);
                 self.sample.accel_raw[k] = quantise(a * spec.accel_lsb_per_g);
+            }
+            // Samples taken within one physics step (a step longer than the sample
+            // period) all hold the step's one value.
+            for k in 0..3 {
+                let g = i32::from(self.sample.gyro_raw[k]).wrapping_mul(i32::from(taken));
+                self.sample.gyro_sum[k] = self.sample.gyro_sum[k].wrapping_add(g);
             }
         }
     }
@@ -379,6 +389,37 @@ mod tests {
             "{last:?}"
         );
         assert!(last.accel_raw[2].abs() <= 1, "{last:?}");
+    }
+
+    #[test]
+    fn the_running_z_sum_integrates_what_one_reading_per_net_update_aliases() {
+        // A yaw rate of 0.5 rad/s with a 10 Hz swing of ±3 rad/s (a walk's impacts at
+        // the net update's own rate), physics at 120 Hz, a net update every 12 steps:
+        // 30 s turn the torso by 15 rad. One reading per update sees the swing at one
+        // phase only; the mean of the update's samples sees all of it.
+        let mut imu = Imu::new(ImuSpec::ideal(), 3);
+        let dt = 1.0 / 120.0;
+        let (mut one, mut summed) = (0.0f64, 0.0f64);
+        let mut mark = (imu.sample().gyro_sum, imu.sample().count);
+        for step in 1..=3600u32 {
+            let t = step as f32 * dt;
+            let w = 0.5 + 3.0 * (core::f32::consts::TAU * 10.0 * t + 1.0).sin();
+            let motion = TorsoMotion {
+                angular_velocity: [0.0, 0.0, w],
+                ..TorsoMotion::STILL
+            };
+            imu.update(&motion, dt);
+            if step % 12 == 0 {
+                let s = imu.sample();
+                let sum = controller::GyroSum::between(s.gyro_sum, s.count, mark.0, mark.1);
+                mark = (s.gyro_sum, s.count);
+                assert_eq!(sum.samples, 10, "100 Hz samples in 0.1 s");
+                one += f64::from(controller::sensors::gyro_rad_s(s.gyro_raw[2], 0)) * 0.1;
+                summed += f64::from(sum.mean_rad_s([0; 3]).unwrap()[2]) * 0.1;
+            }
+        }
+        assert!((summed - 15.0).abs() < 0.15, "summed {summed} rad");
+        assert!((one - 15.0).abs() > 10.0, "one reading {one} rad");
     }
 
     #[test]

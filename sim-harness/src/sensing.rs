@@ -15,16 +15,20 @@
 //! goals computed from them then reach the servos after the bus latency of the servo
 //! model, so the loop's delay is sample age + latency.
 //!
-//! **Calibration.** The bias the controller subtracts is the mean of the last
-//! [`GYRO_BIAS_SAMPLES`] gyro samples of the settle, rounded as the player and the firmware
-//! round theirs ([`supervisor::sensing::bias_from_sum`]): they measure it standing still on
-//! step 0, just before the gait. Not the whole settle: in its first part the robot is
-//! still settling onto its feet and turns by 1–5° (seeds 8500–8502,
-//! `docs/transfer/runs/feedback-steer-best.json`). A mean over that motion was a bias of
-//! up to 611 LSB (4.7 °/s) on an ideal gyro, a heading that drifted by up to 280° a
-//! minute.
+//! **Calibration.** The bias the controller subtracts is the mean of
+//! [`GYRO_BIAS_SAMPLES`] gyro samples taken with the torso still, before the episode's
+//! physics begins, rounded as the player and the firmware round theirs
+//! ([`supervisor::sensing::bias_from_sum`]): they take it with the servos holding where
+//! they stand, before the ramp. The bias then drifts on (the model's random walk) through
+//! the settle and the walk.
+//!
+//! Not during the settle, as until 2026-12-22: the robot settling onto its feet is never
+//! still in it. The mean over the whole 1 s settle read up to 611 LSB (4.7 °/s) of yaw as
+//! bias on an ideal gyro (a heading off by 280° a minute), and the last 32 samples of it
+//! still up to 345 LSB of yaw and 1 242 of pitch on seeds 7000–7007 with paper noise
+//! (`docs/experiments.md`, 2026-12-22).
 
-use controller::Sensors;
+use controller::{GyroSum, Sensors};
 
 use crate::engine::Engine;
 use crate::imu::{Imu, ImuSpec, TorsoMotion};
@@ -44,10 +48,10 @@ pub struct SensorRig {
     prev_pos: Option<[f32; 3]>,
     prev_vel: Option<[f32; 3]>,
     prev_rot: Option<[f32; 4]>,
-    /// The last [`GYRO_BIAS_SAMPLES`] gyro samples while calibrating, a ring.
-    bias_samples: [[i16; 3]; GYRO_BIAS_SAMPLES],
-    bias_n: usize,
-    last_count: u16,
+    /// The gyro bias measured at the start, standing still.
+    gyro_bias_raw: [i16; 3],
+    /// The IMU's running gyro sums and sample count at the last [`SensorRig::read`].
+    read_mark: ([i32; 3], u16),
 }
 
 fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
@@ -68,17 +72,39 @@ fn relative(a: [f32; 4], b: [f32; 4]) -> [f32; 4] {
 }
 
 impl SensorRig {
-    /// An IMU of `spec` on link `torso`, its biases and noise from `seed`.
+    /// An IMU of `spec` on link `torso`, its biases and noise from `seed`, calibrated
+    /// still: the rounded mean of its first [`GYRO_BIAS_SAMPLES`] samples with the torso
+    /// at rest, as the player and the firmware take theirs before the ramp.
     pub fn new(spec: ImuSpec, seed: u64, torso: usize) -> SensorRig {
+        let mut imu = Imu::new(spec, seed);
+        let mut sum = [0i32; 3];
+        let mut n = 0u16;
+        let mut last = imu.sample().count;
+        // One sample period a step; a step that takes no sample (f32 rounding of the
+        // period) is not counted, as the player does not count a stale reading.
+        let period = 1.0 / spec.sample_rate_hz;
+        for _ in 0..4 * GYRO_BIAS_SAMPLES {
+            if usize::from(n) == GYRO_BIAS_SAMPLES {
+                break;
+            }
+            imu.update(&TorsoMotion::STILL, period);
+            let s = imu.sample();
+            if s.count != last {
+                last = s.count;
+                for (acc, g) in sum.iter_mut().zip(s.gyro_raw) {
+                    *acc += i32::from(g);
+                }
+                n += 1;
+            }
+        }
         SensorRig {
-            imu: Imu::new(spec, seed),
+            imu,
             torso,
             prev_pos: None,
             prev_vel: None,
             prev_rot: None,
-            bias_samples: [[0; 3]; GYRO_BIAS_SAMPLES],
-            bias_n: 0,
-            last_count: 0,
+            gyro_bias_raw: supervisor::sensing::bias_from_sum(sum, n),
+            read_mark: ([0; 3], 0),
         }
     }
 
@@ -87,9 +113,8 @@ impl SensorRig {
         &self.imu
     }
 
-    /// Advances the IMU after a physics step of `world`; with `calibrating`, each new gyro
-    /// sample joins the bias estimate, which keeps the last [`GYRO_BIAS_SAMPLES`].
-    pub fn update(&mut self, world: &dyn Engine, calibrating: bool) {
+    /// Advances the IMU after a physics step of `world`.
+    pub fn update(&mut self, world: &dyn Engine) {
         let dt = world.dt_s();
         let (pos, rot) = world.link_pose(self.torso);
         let vel = self.prev_pos.map(|p| sub(pos, p).map(|d| d / dt));
@@ -119,38 +144,35 @@ impl SensorRig {
             },
             dt,
         );
-        let s = self.imu.sample();
-        if calibrating && s.count != self.last_count {
-            self.bias_samples[self.bias_n % GYRO_BIAS_SAMPLES] = s.gyro_raw;
-            self.bias_n += 1;
-        }
-        self.last_count = s.count;
     }
 
-    /// The gyro bias measured while calibrating: the rounded mean of its last
-    /// [`GYRO_BIAS_SAMPLES`] samples (fewer if it had fewer), LSB; 0 before any sample.
+    /// The gyro bias measured at the start, standing still, LSB.
     pub fn gyro_bias_raw(&self) -> [i16; 3] {
-        let n = self.bias_n.min(GYRO_BIAS_SAMPLES);
-        let mut sum = [0i32; 3];
-        for sample in &self.bias_samples[..n] {
-            for (acc, g) in sum.iter_mut().zip(sample) {
-                *acc += i32::from(*g);
-            }
-        }
-        supervisor::sensing::bias_from_sum(sum, n as u16)
+        self.gyro_bias_raw
     }
 
-    /// The readings a controller gets now: the IMU's registers, the ankle loads and the
-    /// heading setpoint.
-    pub fn read(&self, world: &dyn Engine, heading_setpoint_cdeg: i16) -> Sensors {
+    /// The readings a controller gets now: the IMU's registers, the ankle loads, the
+    /// heading setpoint and the gyro samples since the last read or
+    /// [`SensorRig::mark_read`], summed per axis.
+    pub fn read(&mut self, world: &dyn Engine, heading_setpoint_cdeg: i16) -> Sensors {
         let s = self.imu.sample();
         let load = |k: usize| world.servo(k).map_or(0, |s| s.present_load_raw());
+        let (sum0, count0) = self.read_mark;
+        self.mark_read();
         Sensors {
             gyro_raw: s.gyro_raw,
             accel_raw: s.accel_raw,
             foot_load_raw: ANKLE_PITCH_LEFT_RIGHT.map(load),
             heading_setpoint_cdeg,
+            gyro_sum: GyroSum::between(s.gyro_sum, s.count, sum0, count0),
         }
+    }
+
+    /// Starts the next read's gyro sums now (the episode calls it when the walk starts;
+    /// the controller's first update only sets its attitude up, whatever the sums).
+    pub fn mark_read(&mut self) {
+        let s = self.imu.sample();
+        self.read_mark = (s.gyro_sum, s.count);
     }
 }
 

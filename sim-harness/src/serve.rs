@@ -335,7 +335,7 @@ impl SimPlant {
         }
         self.world.step();
         // The player measures the gyro's bias itself, standing still, as on a robot.
-        self.sensors.update(self.world.as_ref(), false);
+        self.sensors.update(self.world.as_ref());
         if self.phase == ServePhase::Run {
             self.run_step += 1;
             self.check_abort();
@@ -410,6 +410,7 @@ impl ServoPlant for SimPlant {
         self.give_present(tables);
         let s = self.sensors.imu().sample();
         let reading = servo_bus::imu::ImuReading {
+            gyro_sum: s.gyro_sum,
             sample_count: s.count,
             gyro_raw: s.gyro_raw,
             accel_raw: s.accel_raw,
@@ -458,6 +459,10 @@ mod tests {
         assert_eq!(p.metrics(), None);
     }
 
+    fn rig_calibration_samples() -> u16 {
+        crate::sensing::GYRO_BIAS_SAMPLES as u16
+    }
+
     #[test]
     fn the_imu_after_the_servos_reads_the_standing_torso() {
         let mut p = plant(1.0, None);
@@ -467,9 +472,15 @@ mod tests {
         p.advance(&mut t, Duration::ZERO);
         p.advance(&mut t, Duration::from_millis(1000));
         let imu = &t[19];
-        // 100 samples a second, and a level, still torso: about 1 g up, no rotation.
+        // 100 samples a second after the 32 the chip took at rest at power-on (the rig's
+        // calibration, which the player does not use: it measures its own), and a level,
+        // still torso: about 1 g up, no rotation.
         let count = imu.get(&servo_bus::imu::SAMPLE_COUNT);
-        assert!((99..=101).contains(&count), "{count}");
+        let since_power_on = rig_calibration_samples() + 100;
+        assert!(
+            (since_power_on - 1..=since_power_on + 1).contains(&count),
+            "{count}"
+        );
         let z = imu.get(&servo_bus::imu::ACCEL_Z) as i16;
         assert!((15_800..=16_900).contains(&z), "accel z {z}");
         // The servos' tables are still the servos'.

@@ -63,6 +63,10 @@ pub struct TrackPoint {
     pub y_m: f32,
     /// Torso heading, degrees.
     pub heading_deg: f32,
+    /// The heading as the controller knows it: the yaw it integrated from the gyro, plus
+    /// the torso heading at the run's start (its zero), degrees. Its difference from
+    /// `heading_deg` is what the heading error input is off by.
+    pub estimate_deg: f32,
 }
 
 /// One seed's episode.
@@ -80,6 +84,9 @@ pub struct SteerRun {
     pub max_error_after_deg: f32,
     /// Mean heading while judged, degrees.
     pub mean_heading_after_deg: f32,
+    /// Largest |estimate − heading| of the track ([`TrackPoint::estimate_deg`]), degrees:
+    /// how far the controller's own heading strayed from the true one.
+    pub max_estimate_error_deg: f32,
     /// No fall, and the heading within the tolerance all the while it was judged.
     pub passed: bool,
     /// The track, one point per `sample_s`.
@@ -129,6 +136,8 @@ pub fn run_one(
     let mut track = Vec::new();
     let mut next_sample = 0.0;
     let (mut before, mut after, mut sum, mut n) = (0.0f32, 0.0f32, 0.0f64, 0u32);
+    let mut zero_deg = None;
+    let mut estimate_error = 0.0f32;
     while !ep.is_done() {
         ep.step();
         let m = ep.metrics();
@@ -139,11 +148,15 @@ pub fn run_one(
         next_sample += test.sample_s;
         let (p, _) = ep.world().link_pose(torso);
         let heading = m.heading_rad.to_degrees() as f32;
+        let zero = *zero_deg.get_or_insert(heading);
+        let estimate = zero + ep.controller().yaw_rad().to_degrees();
+        estimate_error = estimate_error.max(angle_diff_deg(estimate, heading).abs());
         track.push(TrackPoint {
             t_s: m.survived_s,
             x_m: p[0],
             y_m: p[1],
             heading_deg: heading,
+            estimate_deg: estimate,
         });
         if m.survived_s < test.at_s {
             before = before.max(heading.abs());
@@ -167,6 +180,7 @@ pub fn run_one(
         } else {
             f32::NAN
         },
+        max_estimate_error_deg: estimate_error,
         passed: !fell && judged && after <= test.tolerance_deg,
         track,
     })
@@ -207,9 +221,14 @@ impl SteerReport {
             Some(w) => format!("largest error of those standing {w:.1}°"),
             None => "none stood to the end".to_string(),
         };
+        let mut estimate: Vec<f32> = self.runs.iter().map(|r| r.max_estimate_error_deg).collect();
+        estimate.sort_by(f32::total_cmp);
+        let estimate = estimate.get(estimate.len() / 2).map_or(String::new(), |m| {
+            format!("; the controller's heading off by up to {m:.1}° (median seed)")
+        });
         format!(
             "steering {}° at {} s, held within {}° from {} s: {}/{} seeds passed ({} fell; \
-             {worst})",
+             {worst}{estimate})",
             self.test.turn_deg,
             self.test.at_s,
             self.test.tolerance_deg,

@@ -95,56 +95,39 @@ fn open_loop_genomes_get_no_sensors() {
 }
 
 #[test]
-fn the_gyro_bias_is_the_mean_of_the_last_samples_of_the_settle_as_the_player_takes_it() {
-    // The closed-loop walker committed before the fix (feedback-steer-best.json), paper
-    // noise but an ideal IMU, whose true bias is 0. The robot still turns while it
-    // settles onto its feet, so a mean over the whole settle (the rule before) read that
-    // turn as a bias; the player and the firmware take the last 32 samples before step 1
-    // (`supervisor::sensing`).
-    let genome = Genome::from_json(include_str!(
-        "../../docs/transfer/runs/feedback-steer-best.json"
-    ))
-    .expect("the walker committed before the fix");
+fn the_gyro_bias_is_taken_still_before_the_robot_moves_as_the_player_takes_it() {
+    // The closed-loop walker, paper noise. The player and the firmware take the bias with
+    // the servos holding where they stand, before the ramp (`supervisor::sensing`); the
+    // simulation takes it from the IMU at rest before the physics begins. Taken from the
+    // settle instead (the rule until 2026-12-22), it read the robot's own swaying as bias:
+    // up to 345 LSB of yaw rate on seeds 7000-7007 (2.6 °/s, a heading off by 160° a
+    // minute).
+    let genome = Genome::from_json(include_str!("../../evolve/examples/walker-feedback.json"))
+        .expect("the committed walker");
     let mut cfg = EpisodeConfig {
         duration_s: 0.2,
         ..EpisodeConfig::with_noise(NoiseLevel::Paper)
     };
-    cfg.noise.imu = sim_harness::imu::ImuSpec::ideal();
-    let mut e = Episode::new(&genome, &cfg, 8501).unwrap();
-    let mut samples: Vec<[i16; 3]> = Vec::new();
-    let mut last = 0;
-    while e.controller().tick() == 0 && !e.is_done() {
-        let s = e.sensors().expect("closed loop").imu().sample();
-        if s.count != last {
-            last = s.count;
-            samples.push(s.gyro_raw);
+    for seed in 7000..7008 {
+        let e = Episode::new(&genome, &cfg, seed).unwrap();
+        let rig = e.sensors().expect("closed loop");
+        let truth = rig.imu().gyro_bias_dps().map(|b| b * 131.0);
+        let bias = rig.gyro_bias_raw();
+        // The mean of 32 samples of 4.2 LSB RMS noise, rounded: within 3 LSB (0.02 °/s).
+        for k in 0..3 {
+            assert!(
+                (f32::from(bias[k]) - truth[k]).abs() < 3.0,
+                "seed {seed} axis {k}: {bias:?} against {truth:?}"
+            );
         }
-        e.step();
+        // The samples were taken: the counter moved by the 32 of them.
+        assert_eq!(
+            rig.imu().sample().count as usize,
+            sim_harness::sensing::GYRO_BIAS_SAMPLES
+        );
     }
-    let n = sim_harness::sensing::GYRO_BIAS_SAMPLES;
-    assert_eq!(n, 32);
-    assert!(
-        samples.len() > 2 * n,
-        "{} samples in the settle",
-        samples.len()
-    );
-    let sum = |from: &[[i16; 3]]| {
-        from.iter().fold([0i32; 3], |mut acc, g| {
-            for (a, x) in acc.iter_mut().zip(g) {
-                *a += i32::from(*x);
-            }
-            acc
-        })
-    };
-    let tail = &samples[samples.len() - n..];
-    let bias = e.sensors().unwrap().gyro_bias_raw();
-    assert_eq!(
-        bias,
-        supervisor::sensing::bias_from_sum(sum(tail), n as u16)
-    );
-    // The whole settle's mean is the turn of settling: 611 LSB (4.7 °/s) of yaw rate
-    // here, a heading off by 280° a minute; the last 32 samples give a tenth of it.
-    let whole = supervisor::sensing::bias_from_sum(sum(&samples), samples.len() as u16);
-    assert!(whole[2].abs() > 400, "whole settle: {whole:?}");
-    assert!(bias[2].abs() < 80, "last samples: {bias:?}");
+    // An ideal IMU reads no bias at all.
+    cfg.noise.imu = sim_harness::imu::ImuSpec::ideal();
+    let e = Episode::new(&genome, &cfg, 7001).unwrap();
+    assert_eq!(e.sensors().unwrap().gyro_bias_raw(), [0; 3]);
 }

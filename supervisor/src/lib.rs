@@ -14,7 +14,7 @@
 //!    them). Monitoring reads ([`Monitoring`]) watch the servos between writes.
 //!    A closed-loop genome reads its sensors before every net update
 //!    ([`run_sensed`], [`sensing`]): the IMU (found after the servo checks, its gyro
-//!    bias measured standing still after the settle) and both ankles' Present Load.
+//!    bias measured with the servos holding where they stand, before the ramp) and both ankles' Present Load.
 //! 6. **Safe stop** on the end of the run, the stop flag, a servo error bit, a
 //!    reading out of the profile's range, a silent servo or failed sensors: the last
 //!    goals again, held for [`Settings::hold_s`], then torque off (a broadcast, then
@@ -64,7 +64,9 @@ use servo_bus::{Clock, Id, Instant, PositionTicks, StatusError};
 use crate::sensing::{SensorFault as Fault, SensorStats as Stats};
 
 pub use run::{run, run_file, run_file_sensed, run_sensed};
-pub use sensing::{BusImu, ImuError, ImuSample, ImuSource, SensorFault, SensorStats, Sensors};
+pub use sensing::{
+    BusImu, GyroSum, ImuError, ImuSample, ImuSource, SensorFault, SensorStats, Sensors,
+};
 pub use servo_bus::startup::Reading;
 
 /// Waits for the schedule: the one thing besides the bus that a host or a board
@@ -313,7 +315,8 @@ pub enum Event<'a> {
     },
     /// A monitoring read was answered.
     Sample(&'a Sample),
-    /// The gyro bias was measured (closed-loop genomes), standing still after the settle.
+    /// The gyro bias was measured (closed-loop genomes), with the servos holding where
+    /// they stand, just after torque on and before the ramp.
     GyroBias {
         /// The bias given to the controller, raw.
         raw: [i16; 3],

@@ -3,7 +3,7 @@
 use core::sync::atomic::{AtomicBool, AtomicI16, Ordering};
 use core::time::Duration;
 
-use controller::{Controller, Genome, GenomeFile, JointLayout, Sensors};
+use controller::{Controller, Genome, GenomeFile, GyroSum, JointLayout, Sensors};
 use embedded_io::{Read, ReadReady, Write};
 use servo_bus::bus::{Bus, Config, ServoState};
 use servo_bus::startup::{self, GoalLimits, Health, Profile, StartupError};
@@ -105,9 +105,12 @@ where
 ///
 /// - after the servo checks, [`ImuSource::start`] must find the IMU, or
 ///   [`Error::Sensor`] with torque never on;
-/// - after the settle, standing still on step 0, [`sensing::GYRO_BIAS_SAMPLES`] fresh
-///   IMU samples [`sensing::GYRO_BIAS_SPACING_S`] apart are averaged into the gyro bias
-///   ([`Controller::set_gyro_bias_raw`]); step 0 waits for them (~0.32 s);
+/// - just after torque on, with the servos holding where they stand and before the
+///   ramp, [`sensing::GYRO_BIAS_SAMPLES`] fresh IMU samples
+///   [`sensing::GYRO_BIAS_SPACING_S`] apart are averaged into the gyro bias
+///   ([`Controller::set_gyro_bias_raw`]); the ramp waits for them (~0.32 s). The robot
+///   must be still then (standing as it is, or held): after the ramp and settle it still
+///   sways, and a bias taken then is a heading drift for the whole walk;
 /// - before every net update (not step 0, which is the starting pose), shortly before its
 ///   deadline: one IMU read, one Present Load read (registers 40–41) of each ankle-pitch
 ///   servo, then [`Controller::step_with`], and the goals of that very update carry its
@@ -480,6 +483,18 @@ where
             &self.profile,
         )
         .map_err(ramp)?;
+        // A closed-loop genome: the gyro bias, with the servos holding where they stand,
+        // before anything moves. After the ramp and settle the robot still sways and
+        // creeps (in the simulation by up to 2.6 °/s of yaw after 1 s, and 0.4 °/s after
+        // 5 s: docs/experiments.md, 2026-12-22), which a bias taken then would keep as a
+        // heading drift for the whole walk.
+        if self.sense.is_some() {
+            let bias = self.calibrate().map_err(ramp)?;
+            match bias {
+                Ok(raw) => controller.set_gyro_bias_raw(raw),
+                Err(reason) => return Ok((reason, gait)),
+            }
+        }
         (self.observe)(Event::Ramp {
             seconds: plan.ramp_s,
             slots: plan.ramp_slots,
@@ -508,17 +523,6 @@ where
             .map_err(ramp)?;
         if let Some(reason) = d.stopped {
             return Ok((reason, gait));
-        }
-        // A closed-loop genome: the gyro bias, standing still on step 0. Step 0 waits
-        // for it (it takes longer than the bus period before step 0).
-        if self.sense.is_some() {
-            let bias = self.calibrate().map_err(ramp)?;
-            match bias {
-                Ok(raw) => controller.set_gyro_bias_raw(raw),
-                Err(reason) => return Ok((reason, gait)),
-            }
-            let now = self.bus.clock_mut().now();
-            self.gait_origin = self.gait_origin.max(now);
         }
 
         // 5. The gait, from the next slot: slot k is net update k / sub, k % sub
@@ -750,6 +754,7 @@ where
         };
         let started = self.bus.clock_mut().now();
         let mut reused = false;
+        let mut gyro_sum = GyroSum::NONE;
         let fresh = match sense.imu.read(self.bus) {
             Ok(s) if s.is_stuck() => return Ok(Err(StopReason::Sensor(SensorFault::ImuStuck))),
             Ok(s) if s.sample_count.is_some() && s.sample_count == sense.imu_last.sample_count => {
@@ -757,6 +762,9 @@ where
                 false
             }
             Ok(s) => {
+                // The samples since the last good one: since the last update's, or the
+                // calibration's last at the first update.
+                gyro_sum = sensing::gyro_sum_between(&s, &sense.imu_last);
                 sense.imu_last = s;
                 true
             }
@@ -806,6 +814,7 @@ where
             accel_raw: sense.imu_last.accel_raw,
             foot_load_raw: sense.loads_last,
             heading_setpoint_cdeg: sense.heading.load(Ordering::Relaxed),
+            gyro_sum,
         };
         let took = self.bus.clock_mut().now() - started;
         sense.updates += 1;

@@ -14,8 +14,8 @@ use servo_bus::imu::{self, ImuReading};
 use servo_bus::startup::Profile;
 use servo_bus::{Bus, Clock, Id, StatusError, registers};
 
-/// Fresh IMU samples averaged for the gyro bias, with the robot standing still on step 0
-/// after the settle.
+/// Fresh IMU samples averaged for the gyro bias, with the servos holding where they stand
+/// after torque on, before the ramp.
 ///
 /// The MPU-6050's zero-rate output is only specified to ±20 °/s, so it is measured, not
 /// assumed. At the simulated chip's setting (DLPF_CFG 3, 42 Hz, 100 Hz sample rate;
@@ -24,7 +24,7 @@ use servo_bus::{Bus, Clock, Id, StatusError, registers};
 /// 131 LSB/(°/s); samples [`GYRO_BIAS_SPACING_S`] apart are nearly independent (the filter's
 /// time constant is 3.8 ms), so the mean of 32 is within 0.75 LSB (0.006 °/s, 0.3° of
 /// heading a minute) of the bias, one standard error: about the half LSB that rounding
-/// to an i16 costs anyway. 32 samples 10 ms apart take 0.32 s, which delays step 0 by
+/// to an i16 costs anyway. 32 samples 10 ms apart take 0.32 s, which delays the ramp by
 /// that much; more would buy little the rounding keeps.
 pub const GYRO_BIAS_SAMPLES: u16 = 32;
 
@@ -48,7 +48,7 @@ pub fn ankle_pitch_indices<const J: usize>(
     ])
 }
 
-pub use controller::Sensors;
+pub use controller::{GyroSum, Sensors};
 
 /// One IMU sample, raw, as [`Sensors`] takes it.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -60,6 +60,27 @@ pub struct ImuSample {
     /// The device's sample counter, if it has one (the bus IMU's register 36): a reading
     /// whose count has not moved since the last is stale.
     pub sample_count: Option<u16>,
+    /// The running sums of every gyro sample the counter counted (X, Y, Z), wrapping, if
+    /// the device keeps them (the bus IMU's registers 24–35, the MPU-6050 source's FIFO):
+    /// the controller's attitude then integrates every sample, not one per net update.
+    pub gyro_sum: Option<[i32; 3]>,
+}
+
+/// The gyro samples between an earlier reading `before` and `now`, as the controller
+/// takes them ([`controller::GyroSum`]); none unless both readings carry sums and a
+/// sample count.
+pub fn gyro_sum_between(now: &ImuSample, before: &ImuSample) -> GyroSum {
+    match (
+        now.gyro_sum,
+        now.sample_count,
+        before.gyro_sum,
+        before.sample_count,
+    ) {
+        (Some(sum), Some(count), Some(sum0), Some(count0)) => {
+            GyroSum::between(sum, count, sum0, count0)
+        }
+        _ => GyroSum::NONE,
+    }
 }
 
 impl ImuSample {
@@ -81,6 +102,7 @@ impl From<ImuReading> for ImuSample {
             gyro_raw: r.gyro_raw,
             accel_raw: r.accel_raw,
             sample_count: Some(r.sample_count),
+            gyro_sum: Some(r.gyro_sum),
         }
     }
 }
@@ -310,6 +332,7 @@ mod tests {
             gyro_raw: [-1; 3],
             accel_raw: [-1; 3],
             sample_count: None,
+            gyro_sum: None,
         };
         assert!(ones.is_stuck());
         let level = ImuSample {
@@ -317,6 +340,33 @@ mod tests {
             ..zero
         };
         assert!(!level.is_stuck());
+    }
+
+    #[test]
+    fn the_samples_between_two_readings_need_a_sum_and_a_count_in_both() {
+        let at = |sum, count| ImuSample {
+            gyro_sum: Some([sum, -sum, 1]),
+            sample_count: Some(count),
+            ..ImuSample::default()
+        };
+        assert_eq!(
+            gyro_sum_between(&at(5, 2), &at(i32::MAX, 65535)),
+            GyroSum {
+                sum_raw: [i32::MIN + 6, i32::MAX - 5, 0],
+                samples: 3
+            }
+        );
+        let no_sum = ImuSample {
+            gyro_sum: None,
+            ..at(5, 2)
+        };
+        assert_eq!(gyro_sum_between(&no_sum, &at(0, 0)), GyroSum::NONE);
+        assert_eq!(gyro_sum_between(&at(5, 2), &no_sum), GyroSum::NONE);
+        assert_eq!(
+            gyro_sum_between(&at(5, 2), &ImuSample::default()),
+            GyroSum::NONE,
+            "the first reading has nothing before it"
+        );
     }
 
     #[test]

@@ -344,11 +344,11 @@ fn an_open_loop_genome_reads_no_sensor_and_its_traffic_is_unchanged() {
 }
 
 /// The bus time of the sensor reads at 1 Mbps, with the profile's 100 µs Return Delay:
-/// an IMU READ is 8 bytes out and 6 + 14 back, 280 µs on the wire; each load READ 8 and
-/// 6 + 2, 160 µs; plus three return delays, 900 µs in all, against the 100 ms net period.
-/// (The fake clock adds 20 µs of polling.)
+/// an IMU READ is 8 bytes out and 6 + 26 back, 400 µs on the wire; each load READ 8 and
+/// 6 + 2, 160 µs; plus three return delays, 1 020 µs in all, against the 100 ms net
+/// period. (The fake clock adds 20 µs of polling.)
 #[test]
-fn sensor_reads_take_under_a_millisecond_of_each_100_ms_net_period_at_1_mbps() {
+fn sensor_reads_take_about_a_millisecond_of_each_100_ms_net_period_at_1_mbps() {
     let mut rig = rig(true, true);
     let (result, _) = walk(
         &mut rig,
@@ -368,8 +368,8 @@ fn sensor_reads_take_under_a_millisecond_of_each_100_ms_net_period_at_1_mbps() {
         100.0 * s.mean_fraction()
     );
     assert_eq!(s.net_period, Duration::from_millis(100));
-    assert!(s.min >= Duration::from_micros(900), "{s:?}");
-    assert!(s.max < Duration::from_millis(1), "{s:?}");
+    assert!(s.min >= Duration::from_micros(1020), "{s:?}");
+    assert!(s.max < Duration::from_micros(1100), "{s:?}");
     // The writes stay on time: the reads are done before the deadline.
     assert!(report.max_late < Duration::from_micros(200), "{report:?}");
 }
@@ -380,6 +380,7 @@ fn a_frozen_or_dead_imu_stops_before_the_gait() {
         // A level chip whose sample counter never moves.
         (
             ImuReading {
+                gyro_sum: [7; 3],
                 sample_count: 7,
                 gyro_raw: [3, -2, 1],
                 accel_raw: [0, 0, 16384],

@@ -47,9 +47,19 @@ pub struct SensorPlant {
     elapsed: Duration,
     gyro_bias_raw: [i16; 3],
     ankle_loads: fn(u64) -> [u16; 2],
+    /// The millisecond of the last sample in `gyro_sum`.
+    summed_ms: u64,
+    /// Σ gyro x, y, z over the samples of ms 1..=summed_ms, wrapping, as the IMU's
+    /// registers 24–35 keep them.
+    gyro_sum: [i32; 3],
 }
 
 impl SensorPlant {
+    /// The gyro's reading `k` at millisecond `ms`.
+    fn gyro(&self, ms: u64, k: usize) -> i16 {
+        self.gyro_bias_raw[k] + wobble(ms, k as u64) / 10
+    }
+
     /// A plant whose gyro reads `gyro_bias_raw` plus a wobble and whose ankle pitch
     /// servos' Present Load is `ankle_loads(ms)`: `[left (16), right (15)]`, raw.
     pub fn new(gyro_bias_raw: [i16; 3], ankle_loads: fn(u64) -> [u16; 2]) -> Self {
@@ -58,6 +68,8 @@ impl SensorPlant {
             elapsed: Duration::ZERO,
             gyro_bias_raw,
             ankle_loads,
+            summed_ms: 0,
+            gyro_sum: [0; 3],
         }
     }
 }
@@ -68,11 +80,19 @@ impl ServoPlant for SensorPlant {
         self.elapsed += dt;
         let ms = self.elapsed.as_millis() as u64;
         let [left, right] = (self.ankle_loads)(ms);
+        while self.summed_ms < ms {
+            self.summed_ms += 1;
+            for k in 0..3 {
+                let g = i32::from(self.gyro(self.summed_ms, k));
+                self.gyro_sum[k] = self.gyro_sum[k].wrapping_add(g);
+            }
+        }
         for t in tables.iter_mut() {
             match (t.kind(), t.id()) {
                 (DeviceKind::Imu, _) => t.set_imu_reading(&ImuReading {
+                    gyro_sum: self.gyro_sum,
                     sample_count: ms as u16,
-                    gyro_raw: [0, 1, 2].map(|k| self.gyro_bias_raw[k] + wobble(ms, k as u64) / 10),
+                    gyro_raw: [0, 1, 2].map(|k| self.gyro(ms, k)),
                     accel_raw: [wobble(ms, 3), wobble(ms, 4), 16384 + wobble(ms, 5)],
                 }),
                 (DeviceKind::Ax12, 16) => t.set(&registers::PRESENT_LOAD, left),

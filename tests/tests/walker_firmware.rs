@@ -20,7 +20,7 @@ use std::thread;
 use std::time::Duration;
 
 use controller::{
-    BIOLOID_19, BIOLOID_JOINTS, BioloidController, Entrainment, Feedback, Genome, Joint,
+    BIOLOID_19, BIOLOID_JOINTS, BioloidController, Entrainment, Feedback, Genome, GyroSum, Joint,
     OSCILLATOR_INPUTS, SENSOR_INPUTS, Sensors,
 };
 use servo_bus::imu::{self, ImuReading};
@@ -67,14 +67,20 @@ enum Served {
     Goals,
 }
 
-/// The `k`th IMU sample the peer serves: a fresh sample count every read, a gyro with a
-/// bias and a wobble, gravity on z plus a wobble; deterministic.
+/// The `k`th IMU sample the peer serves: a sample count that moves by 1 to 3 every read
+/// (samples taken between reads), a gyro with a bias and a wobble, gravity on z plus a
+/// wobble, and running gyro sums that grow with every count; deterministic.
 fn imu_sample(k: u64) -> ImuReading {
-    let w = |c: u64| (((k.wrapping_mul(2_654_435_761) + c * 40_503) >> 8) % 601) as i16 - 300;
+    let w =
+        |k: u64, c: u64| (((k.wrapping_mul(2_654_435_761) + c * 40_503) >> 8) % 601) as i16 - 300;
+    let gyro = |n: u64, axis: usize| [41, -17, 9][axis] + w(n, axis as u64) / 10;
+    let count = (0..=k).map(|n| 1 + n % 3).sum::<u64>();
+    let sum = |axis: usize| (1..=count).map(|n| i64::from(gyro(n, axis))).sum::<i64>() as i32;
     ImuReading {
-        sample_count: k as u16,
-        gyro_raw: [41 + w(0) / 10, -17 + w(1) / 10, 9 + w(2) / 10],
-        accel_raw: [w(3), w(4), 16384 + w(5)],
+        gyro_sum: [sum(0), sum(1), sum(2)],
+        sample_count: count as u16,
+        gyro_raw: [0, 1, 2].map(|axis| gyro(count, axis)),
+        accel_raw: [w(k, 3), w(k, 4), 16384 + w(k, 5)],
     }
 }
 
@@ -399,11 +405,24 @@ fn a_closed_loop_genome_on_qemu_steps_with_the_served_readings_bit_for_bit() {
 
     // Each net update's readings: the last IMU sample and the last load of each ankle
     // (16 left, 15 right) served since the previous goal packet.
+    // The gyro sums of each are the running sums' change since the sample before it
+    // (the calibration's last at the first update): the samples taken in between.
     let mut readings = Vec::new();
     let (mut imu_now, mut left, mut right) = (None, None, None);
+    let mut imu_before = *calibration.last().expect("calibrated");
+    let mut sums = Vec::new();
     for s in &served[first_load - 1..] {
         match *s {
-            Served::Imu(r) => imu_now = Some(r),
+            Served::Imu(r) => {
+                sums.push(GyroSum::between(
+                    r.gyro_sum,
+                    r.sample_count,
+                    imu_before.gyro_sum,
+                    imu_before.sample_count,
+                ));
+                imu_before = r;
+                imu_now = Some(r);
+            }
             Served::Load { id: 16, raw } => left = Some(raw),
             Served::Load { id: 15, raw } => right = Some(raw),
             Served::Load { .. } => panic!("a load read of another servo: {s:?}"),
@@ -414,6 +433,7 @@ fn a_closed_loop_genome_on_qemu_steps_with_the_served_readings_bit_for_bit() {
                         accel_raw: r.accel_raw,
                         foot_load_raw: [l, rr],
                         heading_setpoint_cdeg: 0,
+                        gyro_sum: *sums.last().expect("an IMU read"),
                     });
                 }
             }

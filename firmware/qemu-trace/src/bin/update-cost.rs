@@ -22,7 +22,9 @@
 #![no_std]
 #![no_main]
 
-use controller::{BIOLOID_19, BioloidController, Entrainment, Feedback, GenomeFile, Sensors};
+use controller::{
+    BIOLOID_19, BioloidController, Entrainment, Feedback, GenomeFile, GyroSum, Sensors,
+};
 use core::fmt::Write;
 use cortex_m::peripheral::{SYST, syst::SystClkSource};
 use cortex_m_rt::entry;
@@ -78,6 +80,10 @@ fn main() -> ! {
         accel_raw: [-800, 1200, 16000],
         foot_load_raw: [300, 1024 + 200],
         heading_setpoint_cdeg: 1500,
+        gyro_sum: GyroSum {
+            sum_raw: [1200, -3400, 550],
+            samples: 10,
+        },
     };
     let cal = cortex_m::interrupt::free(|_| {
         let start = SYST::get_current();
