@@ -1,3 +1,7 @@
+# Replays heading_probe.rs rows (CSV files as arguments) with a quaternion carried on the
+# three gyro sums, corrected towards the accelerometer gravity by 0 and 0.05 per update,
+# with the measured bias (b) and the true one (tb); prints the heading error at 10, 30, 60,
+# 119 s and its largest. docs/experiments.md, 2026-12-22.
 import csv, math, sys
 D=math.pi/180
 def wrap(a): return (a+math.pi)%(2*math.pi)-math.pi

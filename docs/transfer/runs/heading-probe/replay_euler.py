@@ -1,3 +1,7 @@
+# Replays heading_probe.rs rows (CSV files as arguments) with Euler-angle heading rates:
+# the yaw rate alone (naive), with the true tilt (euler_oracle), the accelerometer tilt,
+# a complementary-filtered tilt; B selects the bias column (tb: the true one).
+# docs/experiments.md, 2026-12-22.
 import csv, math, sys
 D=math.pi/180
 def wrap(a): return (a+math.pi)%(2*math.pi)-math.pi
