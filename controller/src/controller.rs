@@ -76,7 +76,6 @@ pub struct Controller<const J: usize> {
     entrained: bool,
     gyro_bias_raw: [i16; 3],
     attitude: Option<Attitude>,
-    yaw_rad: f32,
     inputs: [f32; SENSOR_INPUTS],
     layout: JointLayout<J>,
     backend: MathBackend,
@@ -130,7 +129,6 @@ impl<const J: usize> Controller<J> {
             entrained: genome.is_entrained(),
             gyro_bias_raw: [0; 3],
             attitude: None,
-            yaw_rad: 0.0,
             inputs: [0.0; SENSOR_INPUTS],
             layout: *layout,
             backend,
@@ -151,7 +149,6 @@ impl<const J: usize> Controller<J> {
         self.tick = 0;
         self.a = INITIAL_ACTIVATION;
         self.attitude = None;
-        self.yaw_rad = 0.0;
         self.inputs = [0.0; SENSOR_INPUTS];
         self.compute_outputs();
     }
@@ -190,8 +187,7 @@ impl<const J: usize> Controller<J> {
                 att.step(rates, period, sensors.accel_raw);
             }
         }
-        self.yaw_rad = self.attitude.map_or(0.0, |a| a.yaw_rad());
-        self.inputs = sensors::inputs(sensors, self.gyro_bias_raw, self.yaw_rad);
+        self.inputs = sensors::inputs(sensors, self.gyro_bias_raw, self.yaw_rad());
         self.step()
     }
 
@@ -259,7 +255,7 @@ impl<const J: usize> Controller<J> {
     /// The heading the controller estimates: the yaw of its attitude since the first
     /// [`Controller::step_with`], radians in (−π, π].
     pub fn yaw_rad(&self) -> f32 {
-        self.yaw_rad
+        self.attitude.map_or(0.0, |a| a.yaw_rad())
     }
 
     /// The attitude the controller estimates, once [`Controller::step_with`] ran.

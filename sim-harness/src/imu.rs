@@ -284,7 +284,8 @@ impl Imu {
     }
 
     /// The mean of `n` samples taken standing still, as firmware measures the gyro bias at
-    /// start-up; rounded to LSB.
+    /// start-up; rounded to LSB, half away from zero, as `supervisor::sensing::bias_from_sum`
+    /// rounds the player's.
     pub fn calibrate_gyro_still(&mut self, n: usize, dt_s: f32) -> [i16; 3] {
         let mut sum = [0i64; 3];
         let mut got = 0i64;

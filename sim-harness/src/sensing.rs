@@ -77,33 +77,15 @@ impl SensorRig {
     /// at rest, as the player and the firmware take theirs before the ramp.
     pub fn new(spec: ImuSpec, seed: u64, torso: usize) -> SensorRig {
         let mut imu = Imu::new(spec, seed);
-        let mut sum = [0i32; 3];
-        let mut n = 0u16;
-        let mut last = imu.sample().count;
-        // One sample period a step; a step that takes no sample (f32 rounding of the
-        // period) is not counted, as the player does not count a stale reading.
-        let period = 1.0 / spec.sample_rate_hz;
-        for _ in 0..4 * GYRO_BIAS_SAMPLES {
-            if usize::from(n) == GYRO_BIAS_SAMPLES {
-                break;
-            }
-            imu.update(&TorsoMotion::STILL, period);
-            let s = imu.sample();
-            if s.count != last {
-                last = s.count;
-                for (acc, g) in sum.iter_mut().zip(s.gyro_raw) {
-                    *acc += i32::from(g);
-                }
-                n += 1;
-            }
-        }
+        // One sample period a step, so every step takes a sample.
+        let gyro_bias_raw = imu.calibrate_gyro_still(GYRO_BIAS_SAMPLES, 1.0 / spec.sample_rate_hz);
         SensorRig {
             imu,
             torso,
             prev_pos: None,
             prev_vel: None,
             prev_rot: None,
-            gyro_bias_raw: supervisor::sensing::bias_from_sum(sum, n),
+            gyro_bias_raw,
             read_mark: ([0; 3], 0),
         }
     }

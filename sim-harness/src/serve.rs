@@ -459,10 +459,6 @@ mod tests {
         assert_eq!(p.metrics(), None);
     }
 
-    fn rig_calibration_samples() -> u16 {
-        crate::sensing::GYRO_BIAS_SAMPLES as u16
-    }
-
     #[test]
     fn the_imu_after_the_servos_reads_the_standing_torso() {
         let mut p = plant(1.0, None);
@@ -476,7 +472,7 @@ mod tests {
         // calibration, which the player does not use: it measures its own), and a level,
         // still torso: about 1 g up, no rotation.
         let count = imu.get(&servo_bus::imu::SAMPLE_COUNT);
-        let since_power_on = rig_calibration_samples() + 100;
+        let since_power_on = crate::sensing::GYRO_BIAS_SAMPLES as u16 + 100;
         assert!(
             (since_power_on - 1..=since_power_on + 1).contains(&count),
             "{count}"

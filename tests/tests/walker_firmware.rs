@@ -410,30 +410,31 @@ fn a_closed_loop_genome_on_qemu_steps_with_the_served_readings_bit_for_bit() {
     let mut readings = Vec::new();
     let (mut imu_now, mut left, mut right) = (None, None, None);
     let mut imu_before = *calibration.last().expect("calibrated");
-    let mut sums = Vec::new();
     for s in &served[first_load - 1..] {
         match *s {
             Served::Imu(r) => {
-                sums.push(GyroSum::between(
+                let sum = GyroSum::between(
                     r.gyro_sum,
                     r.sample_count,
                     imu_before.gyro_sum,
                     imu_before.sample_count,
-                ));
+                );
                 imu_before = r;
-                imu_now = Some(r);
+                imu_now = Some((r, sum));
             }
             Served::Load { id: 16, raw } => left = Some(raw),
             Served::Load { id: 15, raw } => right = Some(raw),
             Served::Load { .. } => panic!("a load read of another servo: {s:?}"),
             Served::Goals => {
-                if let (Some(r), Some(l), Some(rr)) = (imu_now.take(), left.take(), right.take()) {
+                if let (Some((r, sum)), Some(l), Some(rr)) =
+                    (imu_now.take(), left.take(), right.take())
+                {
                     readings.push(Sensors {
                         gyro_raw: r.gyro_raw,
                         accel_raw: r.accel_raw,
                         foot_load_raw: [l, rr],
                         heading_setpoint_cdeg: 0,
-                        gyro_sum: *sums.last().expect("an IMU read"),
+                        gyro_sum: sum,
                     });
                 }
             }

@@ -81,6 +81,8 @@ pub const USER_FIFO_ON: u8 = 1 << 6;
 pub const FIFO_OVERFLOW: u8 = 1 << 4;
 /// The FIFO's size, bytes.
 pub const FIFO_BYTES: u16 = 1024;
+/// The writes that empty the FIFO and start it again (FIFO_RESET works with the FIFO off).
+pub const FIFO_RESTART: [(u8, u8); 2] = [(USER_CTRL, USER_FIFO_RESET), (USER_CTRL, USER_FIFO_ON)];
 
 /// The register writes of [`Mpu6050::start`], in order: wake first (a sleeping chip
 /// ignores nothing, but samples nothing either), then rate, filter and ranges, then the
@@ -92,8 +94,8 @@ pub const INIT: [(u8, u8); 8] = [
     (GYRO_CONFIG, FS_SEL_250_DPS),
     (ACCEL_CONFIG, AFS_SEL_2_G),
     (FIFO_EN, FIFO_GYRO_XYZ),
-    (USER_CTRL, USER_FIFO_RESET),
-    (USER_CTRL, USER_FIFO_ON),
+    FIFO_RESTART[0],
+    FIFO_RESTART[1],
 ];
 
 /// Bytes of one sample: ACCEL_XOUT_H (0x3B) to GYRO_ZOUT_L (0x48).
@@ -144,7 +146,7 @@ impl<I: I2c> Mpu6050<I> {
     fn drain(&mut self) -> Result<(), ()> {
         let drained = self.drain_whole_samples();
         if drained.is_err() {
-            for (register, value) in [(USER_CTRL, USER_FIFO_RESET), (USER_CTRL, USER_FIFO_ON)] {
+            for (register, value) in FIFO_RESTART {
                 // Best effort: a chip that does not answer is a miss already.
                 let _ = self.i2c.write(self.address, &[register, value]);
             }
