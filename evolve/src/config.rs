@@ -293,6 +293,11 @@ pub struct FitnessConfig {
     /// feature `mujoco`, see sim-harness's README). The validation and the transfer matrix
     /// always run in rapier, so that a gait bred in MuJoCo is judged where it is trusted.
     pub engine: sim_harness::EngineKind,
+    /// Gauss–Seidel iterations per step of rapier's contact and joint solver, 1–64
+    /// (`sim_harness::world::DEFAULT_PGS_ITERATIONS`, 8: converged contacts at 1/120 s).
+    /// Runs made before 2026-12-22 (evening) used 1; set 1 to resume or repeat one of
+    /// them. The search, the final choice, the validation and the matrix all use it.
+    pub pgs_iterations: usize,
 }
 
 /// `[select]`
@@ -409,6 +414,8 @@ pub struct Robot {
     pub servo: sim_harness::ServoModel,
     /// The physics engine (`fitness.engine`).
     pub engine: sim_harness::EngineKind,
+    /// Rapier's contact-solver iterations (`fitness.pgs_iterations`).
+    pub pgs_iterations: usize,
 }
 
 impl Default for Robot {
@@ -420,6 +427,7 @@ impl Default for Robot {
             randomize: sim_harness::Randomization::default(),
             servo: sim_harness::ServoModel::Ax12,
             engine: sim_harness::EngineKind::Rapier,
+            pgs_iterations: sim_harness::world::DEFAULT_PGS_ITERATIONS,
         }
     }
 }
@@ -433,6 +441,7 @@ impl FitnessConfig {
             randomize: sim_harness::Randomization::default(),
             servo: self.servo,
             engine: self.engine,
+            pgs_iterations: self.pgs_iterations,
         }
     }
 
@@ -482,6 +491,7 @@ impl Default for FitnessConfig {
             heading_hold_after_s: 10.0,
             servo: sim_harness::ServoModel::Ax12,
             engine: sim_harness::EngineKind::Rapier,
+            pgs_iterations: Robot::default().pgs_iterations,
         }
     }
 }
@@ -657,6 +667,7 @@ impl Config {
             3600.0,
         )?;
         check_f64("fitness.backlash_deg", self.fitness.backlash_deg, 0.0, 20.0)?;
+        check_int("fitness.pgs_iterations", self.fitness.pgs_iterations, 1, 64)?;
         check_f64(
             "fitness.heading_weight",
             self.fitness.heading_weight,
@@ -995,6 +1006,8 @@ servo = "ax12"               # servo model: "ax12", or "ideal" (no backlash, no 
 engine = "rapier"            # physics engine of the search and the final choice: "rapier", or
                              # "mujoco" (faster; build with --features mujoco); the validation
                              # and the transfer matrix run in rapier either way
+pgs_iterations = 8           # rapier's contact-solver iterations a step (1..64); runs made
+                             # before 2026-12-22 used 1 (set 1 to resume or repeat them)
 
 [select]
 finalists = 8                # at the end, the run's 8 best distinct genomes, the best of each of
@@ -1163,6 +1176,10 @@ mod tests {
         );
         let e = Config::from_toml("[fitness]\nbacklash_deg = -1.0\n").unwrap_err();
         assert!(e.to_string().contains("fitness.backlash_deg"), "{e}");
+        let e = Config::from_toml("[fitness]\npgs_iterations = 0\n").unwrap_err();
+        assert!(e.to_string().contains("fitness.pgs_iterations"), "{e}");
+        let c = Config::from_toml("[fitness]\npgs_iterations = 1\n").unwrap();
+        assert_eq!(c.fitness.robot_of_record().pgs_iterations, 1);
         let e = Config::from_toml("[fitness]\ncompliance_slope = 300\n").unwrap_err();
         assert!(e.to_string().contains("compliance_slope"), "{e}");
         let c = Config::from_toml("[fitness]\ncompliance_slope = 16\n").unwrap();
@@ -1210,11 +1227,13 @@ mod tests {
         d.fitness.quiet_generations = 400;
         d.fitness.noisy_episode_s = 50.0;
         assert_eq!(c, d);
-        // fast-walker-5.toml: the same with run seed 5 and 1.5 times the pushes.
+        // fast-walker-5.toml: the same with run seed 5 and 1.5 times the pushes, and the
+        // contact solver it was run with (one iteration, the default before 2026-12-22).
         let five = Config::from_toml(include_str!("../examples/fast-walker-5.toml")).unwrap();
         assert_ne!(five, c);
         d.run.seed = 5;
         d.fitness.push_scale = 1.5;
+        d.fitness.pgs_iterations = 1;
         assert_eq!(five, d);
     }
 

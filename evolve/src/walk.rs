@@ -13,6 +13,7 @@ pub fn episode_config(noise: NoiseLevel, robot: Robot, duration_s: f64) -> Episo
     cfg.sim.compliance_slope = robot.compliance_slope;
     cfg.sim.servo = robot.servo;
     cfg.sim.engine = robot.engine;
+    cfg.sim.pgs_iterations = robot.pgs_iterations;
     cfg.duration_s = duration_s;
     cfg
 }
@@ -334,6 +335,17 @@ pub(crate) mod tests {
             job_config(&quiet, NoiseLevel::Paper, robot, 1.0),
             job_config(&quiet, NoiseLevel::Paper, Robot::default(), 1.0)
         );
+        // fitness.pgs_iterations reaches the episode.
+        let one = Robot {
+            pgs_iterations: 1,
+            ..Robot::default()
+        };
+        assert_eq!(
+            job_config(&job, NoiseLevel::Paper, one, 1.0)
+                .sim
+                .pgs_iterations,
+            1
+        );
         // fitness.servo reaches the episode.
         let ideal = Robot {
             servo: sim_harness::ServoModel::Ideal,
@@ -425,18 +437,20 @@ pub(crate) mod tests {
     }
 
     /// The compliance slope reaches the servos: the committed walker, evolved at the
-    /// factory slope 32, walks a noise-free, falls-only 20 s there and tips over at 16.
+    /// factory slope 32, walks a noise-free, falls-only 20 s there and tips over at 64
+    /// (softer; at 3.55 s). It walked at 16 too once the contacts were converged
+    /// (`pgs_iterations` 8; with 1 it tipped over at 16).
     #[test]
     fn the_robots_compliance_slope_reaches_the_servos() {
-        let stiff = Robot {
-            compliance_slope: 16,
+        let soft = Robot {
+            compliance_slope: 64,
             ..Robot::default()
         };
         assert_eq!(
-            episode_config(NoiseLevel::None, stiff, 20.0)
+            episode_config(NoiseLevel::None, soft, 20.0)
                 .sim
                 .compliance_slope,
-            16
+            64
         );
         let (_, job) = walker_job(20.0);
         let quiet = Job {
@@ -446,7 +460,7 @@ pub(crate) mod tests {
         };
         let factory = episode(&quiet, NoiseLevel::None, Robot::default(), 1.0).unwrap();
         assert!(!factory.fell && factory.survived_s >= 20.0, "{factory:?}");
-        let o = episode(&quiet, NoiseLevel::None, stiff, 1.0).unwrap();
+        let o = episode(&quiet, NoiseLevel::None, soft, 1.0).unwrap();
         assert!(o.fell, "{o:?}");
     }
 

@@ -641,12 +641,16 @@ fn default_config_is_printed_and_parses() {
 
 #[test]
 fn the_committed_walker_came_from_the_default_configuration() {
-    // README: `cargo run --release -p evolve` reproduces examples/walker.json.
-    // The run directory's config.toml, byte for byte: every section and key is there, so a
-    // key added to the defaults later makes this fail until the walker is evolved again.
+    // README: examples/walker.json is what the default run made with rapier's contact
+    // solver at one iteration, the default before 2026-12-22 (`fitness.pgs_iterations`);
+    // `--config examples/walker-config.toml` reproduces it. The run directory's
+    // config.toml, byte for byte: every section and key is there, so a key added to the
+    // defaults later makes this fail until the walker is evolved again.
     let text = include_str!("../examples/walker-config.toml");
-    assert_eq!(text, Config::default().to_toml());
-    assert_eq!(Config::from_toml(text).unwrap(), Config::default());
+    let mut then = Config::default();
+    then.fitness.pgs_iterations = 1;
+    assert_eq!(text, then.to_toml());
+    assert_eq!(Config::from_toml(text).unwrap(), then);
     let g = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
     assert_eq!(g.layout_id(), controller::BIOLOID_19.fingerprint());
 }

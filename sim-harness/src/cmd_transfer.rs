@@ -42,6 +42,10 @@ pub(crate) struct TransferArgs {
     /// Nominal servo model (rows may replace it).
     #[arg(long, value_enum, default_value = "ax12")]
     servo: Servo,
+    /// Gauss-Seidel iterations per step of rapier's contact solver, every row (1
+    /// reproduces matrices measured before 2026-12-22; MuJoCo rows ignore it).
+    #[arg(long, value_name = "N", default_value_t = sim_harness::world::DEFAULT_PGS_ITERATIONS)]
+    pgs_iterations: usize,
     /// Print the whole matrix (every episode's metrics) as one JSON object instead of the
     /// Markdown table.
     #[arg(long)]
@@ -73,6 +77,7 @@ pub(crate) fn cmd_transfer(a: TransferArgs) -> Result<ExitCode> {
     nominal.sim.backlash_rad = a.backlash_deg.to_radians();
     nominal.sim.compliance_slope = a.compliance_slope;
     nominal.sim.servo = a.servo.into();
+    nominal.sim.pgs_iterations = a.pgs_iterations;
     nominal.noise = nominal.noise.with_push_scale(a.push_scale);
     check_conditions(&conditions, &nominal, &genome)?;
     let seeds = a.seeds.seeds()?;

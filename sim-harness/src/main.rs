@@ -187,6 +187,11 @@ struct SimArgs {
     /// Physics step, milliseconds.
     #[arg(long, value_name = "MS", default_value_t = sim_harness::world::DEFAULT_DT_S * 1000.0)]
     dt_ms: f32,
+    /// Gauss-Seidel iterations per step of rapier's contact and joint solver (8; rapier's
+    /// own default, 1, leaves the contacts unconverged at 1/120 s: README, "Speed and
+    /// step size"). 1 reproduces figures measured before 2026-12-22.
+    #[arg(long, value_name = "N", default_value_t = sim_harness::world::DEFAULT_PGS_ITERATIONS)]
+    pgs_iterations: usize,
     /// Servo supply voltage, V (the datasheet figures are at 12 V).
     #[arg(long, value_name = "V", default_value_t = 12.0)]
     voltage: f32,
@@ -262,6 +267,7 @@ impl SimArgs {
         c.settle_s = settle_s;
         c.sim.backlash_rad = self.backlash_deg.to_radians();
         c.sim.dt_s = self.dt_ms / 1000.0;
+        c.sim.pgs_iterations = self.pgs_iterations;
         c.sim.supply_v = self.voltage;
         c.sim.floor_friction = self.friction;
         c.sim.implicit_compliance = self.implicit_compliance;

@@ -55,6 +55,11 @@ pub struct SimConfig {
     pub dt_s: f32,
     /// Rapier substeps per step (`num_solver_iterations`; each costs a full solve).
     pub substeps: usize,
+    /// Projected Gauss–Seidel iterations of rapier's contact and joint solver in each
+    /// substep (`num_internal_pgs_iterations`). With rapier's default of 1 the feet's
+    /// contacts are not converged at 1/120 s and the gait depends on the step; see
+    /// [`DEFAULT_PGS_ITERATIONS`]. MuJoCo ignores it (its Newton solver converges).
+    pub pgs_iterations: usize,
     /// Floor friction coefficient (combined with the feet's by rapier's average rule; the
     /// feet use the same value).
     pub floor_friction: f32,
@@ -119,6 +124,7 @@ impl Default for SimConfig {
         SimConfig {
             dt_s: DEFAULT_DT_S,
             substeps: 1,
+            pgs_iterations: DEFAULT_PGS_ITERATIONS,
             floor_friction: 0.8,
             supply_v: 12.0,
             backlash_rad: DEFAULT_BACKLASH_DEG.to_radians(),
@@ -141,6 +147,15 @@ impl Default for SimConfig {
 /// The default physics step, s: 1/120 s, 12 steps per 10 Hz net update (see the README's
 /// convergence and speed figures; the paper's ODE simulation used 10 ms).
 pub const DEFAULT_DT_S: f32 = 1.0 / 120.0;
+/// The default number of PGS iterations per substep of rapier's contact and joint solver.
+/// Rapier's own default is 1; measured 2026-12-22 (`docs/experiments.md`, "the engine of
+/// record's step error was its contact solver"): with 1, a gait bred in MuJoCo fell in
+/// rapier on 10 of 10 seeds at 1/120 s and walked at 1/240 s, and `fast-walker-5.json` walked
+/// 0.176 m/s at 1/120 s but 0.142 at 1/240 s; with 8, both walk 10 of 10 at 1/120, 1/240 and
+/// 1/480 s, with speeds within 4 % across the steps, for about 5 % more time a step (4
+/// gave 8 of 10 for the MuJoCo gait at 1/120 s). The solver is about 4 % of a step; the
+/// multibody mass matrix dominates.
+pub const DEFAULT_PGS_ITERATIONS: usize = 8;
 /// The default gear backlash, degrees. No AX-12 figure was found; the MX-28 has 0.33°,
 /// simulators use 0.5–1° for similar plastic gears, and the issue asks for about 1°.
 pub const DEFAULT_BACKLASH_DEG: f32 = 1.0;
@@ -190,6 +205,10 @@ impl SimConfig {
             "dt must be in (0.00001, 0.02] s",
         )?;
         ok((1..=16).contains(&self.substeps), "substeps must be 1..=16")?;
+        ok(
+            (1..=64).contains(&self.pgs_iterations),
+            "PGS iterations must be 1..=64",
+        )?;
         ok(
             self.floor_friction.is_finite() && (0.0..=5.0).contains(&self.floor_friction),
             "floor friction must be in [0, 5]",
@@ -452,6 +471,7 @@ impl World {
         let params_int = IntegrationParameters {
             dt: cfg.dt_s,
             num_solver_iterations: cfg.substeps,
+            num_internal_pgs_iterations: cfg.pgs_iterations,
             // The robot is 0.4 m tall: rapier's default length unit (1 m) would allow 5 mm
             // of contact error (rapier-prototype.md, "API pitfalls").
             length_unit: 0.1,

@@ -206,8 +206,9 @@ fn push_scale_makes_the_pushes_harder_and_refuses_bad_factors() {
 }
 
 /// `--compliance-slope` reaches the servos: the committed walker, evolved at the factory
-/// slope 32, walks 20 s there (falls only, no noise) and tips over at 16. `serve` refuses
-/// it, naming the player's flag; a slope beyond the register's 0–255 is a usage error.
+/// slope 32, walks 20 s there (falls only, no noise) and tips over at 64 (softer) within
+/// 4 s. `serve` refuses it, naming the player's flag; a slope beyond the register's 0–255
+/// is a usage error.
 #[test]
 fn compliance_slope_sets_the_servos_and_serve_leaves_it_to_the_bus() {
     let walker = concat!(
@@ -233,7 +234,7 @@ fn compliance_slope_sets_the_servos_and_serve_leaves_it_to_the_bus() {
         v["aborted"].clone()
     };
     assert!(run("32").is_null());
-    assert_eq!(run("16"), "torso_tilt");
+    assert_eq!(run("64"), "torso_tilt");
     let link = tmp("never-made");
     let out = bin()
         .args(["serve", "--compliance-slope", "16", "--link"])
@@ -254,6 +255,58 @@ fn compliance_slope_sets_the_servos_and_serve_leaves_it_to_the_bus() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+/// `--pgs-iterations` reaches rapier's contact solver: the gait bred in MuJoCo walks the
+/// first 10 s at the default (8) and tips over at 6.95 s with rapier's own default of one
+/// iteration (`docs/experiments.md`, 2026-12-22 (evening)). 0 and 65 are refused.
+#[test]
+fn pgs_iterations_reach_the_contact_solver_and_bad_counts_are_refused() {
+    let gait = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../docs/transfer/runs/fw5-mj-best.json"
+    );
+    let run = |extra: &[&str]| {
+        let out = succeed(
+            bin()
+                .args([
+                    "run",
+                    "--genome",
+                    gait,
+                    "--seconds",
+                    "10",
+                    "--max-lateral-m",
+                    "inf",
+                    "--max-heading-deg",
+                    "inf",
+                    "--json",
+                ])
+                .args(extra),
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        v["aborted"].clone()
+    };
+    assert!(run(&[]).is_null());
+    assert!(run(&["--pgs-iterations", "1"]).is_string());
+    for bad in ["0", "65"] {
+        let out = bin()
+            .args([
+                "run",
+                "--standing",
+                "--seconds",
+                "1",
+                "--pgs-iterations",
+                bad,
+            ])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{bad}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("PGS iterations must be 1..=64"),
+            "{bad}: {err}"
+        );
+    }
 }
 
 #[test]
