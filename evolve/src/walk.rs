@@ -41,8 +41,7 @@ pub fn job_config(job: &Job, noise: NoiseLevel, robot: Robot, push_scale: f64) -
 /// fall (or an unstable simulation) ends its episodes early: `fitness.falls_only`,
 /// `select.falls_only` and `validate.falls_only`.
 pub fn without_path_limits(cfg: &mut EpisodeConfig) {
-    cfg.abort.max_lateral_m = f32::INFINITY;
-    cfg.abort.max_heading_rad = f32::INFINITY;
+    cfg.abort = cfg.abort.falls_only();
 }
 
 /// Runs one walking episode: the paper's fitness, and the final heading for

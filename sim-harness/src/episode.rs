@@ -143,6 +143,18 @@ impl Default for AbortThresholds {
     }
 }
 
+impl AbortThresholds {
+    /// These thresholds without the path's limits (sideways distance and heading): only a
+    /// fall (or an unstable simulation) ends an episode early.
+    pub fn falls_only(self) -> Self {
+        AbortThresholds {
+            max_lateral_m: f32::INFINITY,
+            max_heading_rad: f32::INFINITY,
+            ..self
+        }
+    }
+}
+
 /// Why an episode run stopped before its time was up.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -1089,8 +1101,7 @@ mod tests {
     #[test]
     fn a_heading_hold_ends_a_run_that_does_not_turn_to_the_setpoint() {
         let (genome, mut cfg) = walker_for(6.0);
-        cfg.abort.max_heading_rad = f32::INFINITY;
-        cfg.abort.max_lateral_m = f32::INFINITY;
+        cfg.abort = cfg.abort.falls_only();
         let free = run_episode(&genome, &cfg, 1).unwrap();
         assert_eq!(free.aborted, None, "{free:?}");
         // Held at the setpoint 0° with room: the same run.

@@ -121,8 +121,7 @@ pub struct SteerReport {
 pub fn steer_config(nominal: &EpisodeConfig, test: &SteerTest) -> EpisodeConfig {
     let mut cfg = nominal.clone();
     cfg.heading_schedule_deg = vec![(test.at_s, test.turn_deg)];
-    cfg.abort.max_lateral_m = f32::INFINITY;
-    cfg.abort.max_heading_rad = f32::INFINITY;
+    cfg.abort = cfg.abort.falls_only();
     cfg
 }
 

@@ -327,8 +327,7 @@ pub fn check_conditions(
 pub fn nominal_config(seconds: f64) -> EpisodeConfig {
     let mut c = EpisodeConfig::with_noise(NoiseLevel::Paper);
     c.duration_s = seconds;
-    c.abort.max_lateral_m = f32::INFINITY;
-    c.abort.max_heading_rad = f32::INFINITY;
+    c.abort = c.abort.falls_only();
     c
 }
 

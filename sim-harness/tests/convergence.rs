@@ -55,8 +55,7 @@ fn a_gait_bred_in_the_other_engine_walks_at_the_default_step_and_at_half() {
     let genome = controller::Genome::from_file_bytes(&bytes).unwrap();
     let run = |dt: f32, pgs: usize| {
         let mut cfg = EpisodeConfig::default();
-        cfg.abort.max_lateral_m = f32::INFINITY;
-        cfg.abort.max_heading_rad = f32::INFINITY;
+        cfg.abort = cfg.abort.falls_only();
         cfg.sim.dt_s = dt;
         cfg.sim.pgs_iterations = pgs;
         run_episode(&genome, &cfg, 0).unwrap()
