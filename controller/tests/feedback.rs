@@ -36,7 +36,7 @@ fn readings(t: u32) -> Sensors {
 
 #[test]
 fn version_1_genomes_load_and_give_the_same_targets_bit_for_bit_whatever_the_sensors() {
-    for name in ["walker.json", "fast-walker-5.json"] {
+    for name in ["walker-paper.json", "fast-walker-5.json"] {
         let g = committed(name);
         assert!(!g.is_closed_loop(), "{name}");
         assert_eq!(GenomeFile::emit(&g).len(), GenomeFile::LEN, "{name}");
@@ -53,7 +53,7 @@ fn version_1_genomes_load_and_give_the_same_targets_bit_for_bit_whatever_the_sen
 }
 
 fn closed_loop_genome() -> Genome {
-    let base = committed("walker.json");
+    let base = committed("walker-paper.json");
     let mut f = Feedback::NONE;
     for (j, row) in f.weights.iter_mut().enumerate() {
         for (k, w) in row.iter_mut().enumerate() {
@@ -67,7 +67,7 @@ fn closed_loop_genome() -> Genome {
 fn zero_coupling_weights_give_exactly_the_open_loop_targets() {
     let g = closed_loop_genome();
     let zero = g.with_feedback(Feedback::NONE).unwrap();
-    let open = committed("walker.json");
+    let open = committed("walker-paper.json");
     let mut a = controller(&open);
     let mut b = controller(&zero);
     let mut c = controller(&g);
@@ -110,12 +110,12 @@ fn zero_entrainment_weights_step_the_oscillator_exactly_as_the_open_loop() {
     // With its entrainment on, the oscillator feels the sensors.
     assert!(differs > 190, "{differs}");
     // Entrainment alone makes a closed-loop genome, which reads its sensors.
-    let only = committed("walker.json")
+    let only = committed("walker-paper.json")
         .with_entrainment(*g.entrainment())
         .unwrap();
     assert!(only.is_closed_loop() && only.is_entrained());
     assert!(controller(&only).is_closed_loop());
-    let mut open = controller(&committed("walker.json"));
+    let mut open = controller(&committed("walker-paper.json"));
     let mut c = controller(&only);
     let mut moved = 0;
     for t in 0..50 {
@@ -206,7 +206,7 @@ fn zero_steering_gates_change_nothing_and_a_gate_scales_the_swing_with_the_error
     // turning) the targets are the open loop's; with an error the gated neuron's sum
     // gains e·(g1·a1 + g2·a2) on both sides, so the right copy swings wider and the left
     // narrower (or the other way), which turns the walk.
-    let open = committed("walker.json");
+    let open = committed("walker-paper.json");
     let mut gate = Steering::NONE;
     gate.gates[3] = [0.2, 0.0];
     let steered = open.with_steering(gate).unwrap();
@@ -249,7 +249,7 @@ fn steered_genomes_round_trip_as_version_4_and_name_their_gates() {
     assert_eq!(u16::from_le_bytes([bin[4], bin[5]]), GenomeFile::VERSION_V4);
     assert_eq!(Genome::from_file_bytes(&bin).unwrap(), g);
     // Gates alone are still version 4, with the coupling and entrainment zeros.
-    let only = committed("walker.json")
+    let only = committed("walker-paper.json")
         .with_steering(*g.steering())
         .unwrap();
     let only_bin = GenomeFile::emit(&only);

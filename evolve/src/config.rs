@@ -345,8 +345,8 @@ pub struct ValidateConfig {
 impl Default for RunConfig {
     fn default() -> Self {
         RunConfig {
-            seed: 1,
-            generations: 320,
+            seed: 5,
+            generations: 540,
             max_evaluations: 0,
             threads: 0,
         }
@@ -393,7 +393,7 @@ impl Default for CmaesConfig {
             tol_x: 1e-9,
             stagnation_generations: 100,
             restart_from: RestartFrom::Start,
-            fall_restart_generations: 0,
+            fall_restart_generations: 20,
         }
     }
 }
@@ -479,11 +479,11 @@ impl Default for FitnessConfig {
             compliance_slope: Robot::default().compliance_slope,
             common_seeds: false,
             heading_weight: 0.0,
-            quiet_generations: 0,
-            noisy_episode_s: 0.0,
+            quiet_generations: 400,
+            noisy_episode_s: 50.0,
             falls_only: false,
             fall_weight: 0.0,
-            push_scale: 1.0,
+            push_scale: 1.5,
             speed_cap_mps: 0.0,
             heading_step_deg: 0.0,
             heading_step_at_s: 0.0,
@@ -515,7 +515,7 @@ impl Default for ValidateConfig {
             seconds: 120.0,
             noise: Noise::Paper,
             falls_only: true,
-            transfer_seeds: 0,
+            transfer_seeds: 20,
         }
     }
 }
@@ -837,11 +837,27 @@ impl Config {
         Ok(())
     }
 
+    /// The paper's set-up (section 4), the default before 2026-12-22: paper noise from the
+    /// first generation on one nominal robot, 320 generations from run seed 1, the
+    /// paper's pushes, no fall restart, and the 120 s check alone as the validation.
+    /// `examples/paper.toml` is this configuration (a test checks it).
+    pub fn paper() -> Config {
+        let mut c = Config::default();
+        c.run.seed = 1;
+        c.run.generations = 320;
+        c.cmaes.fall_restart_generations = 0;
+        c.fitness.quiet_generations = 0;
+        c.fitness.noisy_episode_s = 0.0;
+        c.fitness.push_scale = 1.0;
+        c.validate.transfer_seeds = 0;
+        c
+    }
+
     /// A tiny walking run for smoke tests and demos: 4 genomes, 4 generations (the first
     /// noise-free), episodes of 0.5 to 1 s, 2 seeds per genome, a final choice on 2 seeds
     /// × 1 s, no validation. Seconds of work, yet every part of a real run takes part.
     pub fn smoke_test(strategy: StrategyKind) -> Config {
-        let mut c = Config::default();
+        let mut c = Config::paper();
         c.search.strategy = strategy;
         c.search.problem = ProblemKind::Walk;
         c.search.population = 4;
@@ -928,10 +944,14 @@ impl Config {
 
 /// The default configuration, commented. A test checks it parses to `Config::default()`.
 const DEFAULT_CONFIG_DOC: &str = r#"# evolve configuration. Every key is optional: a missing key takes the value shown.
+# The default breeds the open-loop gait that transfers best of those we know how to breed
+# (evolve/README.md): 400 noise-free generations, then 50 s episodes under 1.5 times the
+# paper's pushes, the transfer matrix as the validation. The paper's own set-up (noise from
+# the first generation, the 120 s check alone) is examples/paper.toml.
 
 [run]
-seed = 1               # master seed; every random number derives from it
-generations = 320      # generations to run
+seed = 5               # master seed; every random number derives from it
+generations = 540      # generations to run
 max_evaluations = 0    # stop after this many episodes (0 = no limit)
 threads = 0            # local evaluator threads (0 = one per core); results do not depend on it
 
@@ -964,8 +984,8 @@ max_restarts = 0             # IPOP restarts (each doubles the population)
 tol_x = 1e-9                 # restart when the search distribution is this narrow
 stagnation_generations = 100 # restart when the median fitness stopped rising over this many generations
 restart_from = "start"       # a restart begins at the start ("start") or at the mean reached ("mean")
-fall_restart_generations = 0 # start again (same population) when in this many generations in a row
-                             # no episode lasted half its length, e.g. a forward dive (0: off)
+fall_restart_generations = 20 # start again (same population) when in this many generations in a row
+                              # no episode lasted half its length, e.g. a forward dive (0: off)
 
 [fitness]
 seeds_per_genome = 3         # noise seeds (episodes) per genome
@@ -982,15 +1002,15 @@ compliance_slope = 32        # AX-12 compliance slope of every servo (2, 4, 8, 1
 common_seeds = false         # true: all genomes of a generation meet the same noise seeds
 heading_weight = 0.0         # straight walking: fitness x (1 - w * |final heading| / 45 deg),
                              # grown in over episode_ramp_generations after the quiet ones
-quiet_generations = 0        # the first generations run without noise, one episode per genome
+quiet_generations = 400      # the first generations run without noise, one episode per genome
                              # (0: noise from the start, as the paper did)
-noisy_episode_s = 0.0        # episode length after the quiet generations (0: as scheduled;
+noisy_episode_s = 50.0       # episode length after the quiet generations (0: as scheduled;
                              # needs quiet_generations > 0)
 falls_only = false           # true: the noisy generations' episodes end at a fall only, not at
                              # the path's edge (the noise-free ones keep the path's limits)
 fall_weight = 0.0            # a fallen episode's fitness x (1 - w * (1 - survived / length)),
                              # in the noisy generations; needs falls_only = true
-push_scale = 1.0             # the pushes' force in the search's and the final choice's noisy
+push_scale = 1.5             # the pushes' force in the search's and the final choice's noisy
                              # episodes, times the noise level's (the validation's stay as set)
 speed_cap_mps = 0.0          # noisy generations: an episode's fitness is at most this speed x
                              # the seconds it lasted, so beyond it only lasting longer pays (0: off)
@@ -1027,7 +1047,7 @@ seconds = 120.0              # per seed; the paper's criterion is 120 s without 
 noise = "paper"
 falls_only = true            # only a fall fails a seed (the paper's criterion); the episodes run on
                              # past the path's edge (false: leaving the path fails too)
-transfer_seeds = 0           # seeds per row of sim-harness's transfer matrix after the check (0: none);
+transfer_seeds = 20          # seeds per row of sim-harness's transfer matrix after the check (0: none);
                              # writes transfer.json/.md/.png, and its verdict is the validation's
 
 [randomize]                  # domain randomisation: each noisy episode's robot drawn from its seed;
@@ -1119,7 +1139,7 @@ mod tests {
 
     #[test]
     fn the_work_of_a_generation_follows_the_episode_schedule() {
-        let c = Config::default();
+        let c = Config::paper();
         assert_eq!(c.generation_cost_s(0), 3.0 * 5.0);
         assert_eq!(c.generation_cost_s(200), 3.0 * 30.0);
         let all = c.cost_before_s(c.run.generations);
@@ -1127,15 +1147,29 @@ mod tests {
         // an ETA by generations would be three times too short there.
         let tenth = c.cost_before_s(c.run.generations / 10) / all;
         assert!((0.02..0.05).contains(&tenth), "{tenth}");
-        let mut q = Config::default();
+        let mut q = Config::paper();
         q.fitness.quiet_generations = 10;
         assert_eq!(q.generation_cost_s(9), q.episode_seconds(9));
+        // The default: 400 noise-free generations of one episode, then 3 x 50 s. The
+        // noisy 140 generations are two thirds of the work, the first half of the
+        // generations a fifth.
+        let d = Config::default();
+        assert_eq!(d.generation_cost_s(399), 30.0);
+        assert_eq!(d.generation_cost_s(400), 3.0 * 50.0);
+        let all = d.cost_before_s(d.run.generations);
+        let half = d.cost_before_s(d.run.generations / 2) / all;
+        assert!((0.18..0.25).contains(&half), "{half}");
+        let noisy = 1.0 - d.cost_before_s(400) / all;
+        assert!((0.62..0.70).contains(&noisy), "{noisy}");
     }
 
     #[test]
-    fn the_paper_example_is_the_default_and_the_transfer_example_randomises() {
+    fn the_paper_example_is_the_papers_set_up_and_the_transfer_example_randomises() {
         let paper = Config::from_toml(include_str!("../examples/paper.toml")).unwrap();
-        assert_eq!(paper, Config::default());
+        assert_eq!(paper, Config::paper());
+        assert_ne!(paper, Config::default());
+        assert_eq!(paper.fitness.quiet_generations, 0);
+        assert_eq!(paper.validate.transfer_seeds, 0);
         let t = Config::from_toml(include_str!("../examples/transfer.toml")).unwrap();
         assert!(!t.randomize.is_empty());
         assert_eq!(t.validate.transfer_seeds, 10);
@@ -1193,7 +1227,7 @@ mod tests {
 
     #[test]
     fn episode_schedule_ramps_linearly() {
-        let c = Config::default();
+        let c = Config::paper();
         assert_eq!(c.episode_seconds(0), 5.0);
         assert_eq!(c.episode_seconds(50), 17.5);
         assert_eq!(c.episode_seconds(100), 30.0);
@@ -1202,7 +1236,7 @@ mod tests {
 
     #[test]
     fn the_heading_weight_grows_in_after_the_noise_free_generations() {
-        let mut c = Config::default();
+        let mut c = Config::paper();
         c.fitness.heading_weight = 0.8;
         c.fitness.quiet_generations = 150;
         assert_eq!(c.heading_weight(0), 0.0);
@@ -1221,7 +1255,7 @@ mod tests {
     #[test]
     fn the_fast_walker_examples_differ_from_the_default_in_their_keys() {
         let c = Config::from_toml(include_str!("../examples/fast-walker.toml")).unwrap();
-        let mut d = Config::default();
+        let mut d = Config::paper();
         assert_ne!(c, d);
         d.run.generations = 540;
         d.fitness.quiet_generations = 400;
@@ -1235,6 +1269,12 @@ mod tests {
         d.fitness.push_scale = 1.5;
         d.fitness.pgs_iterations = 1;
         assert_eq!(five, d);
+        // The default is fast-walker-5's recipe at the converged contact solver, with the
+        // fall guard and the transfer matrix as the validation.
+        d.fitness.pgs_iterations = Config::default().fitness.pgs_iterations;
+        d.cmaes.fall_restart_generations = 20;
+        d.validate.transfer_seeds = 20;
+        assert_eq!(Config::default(), d);
     }
 
     #[test]
@@ -1255,7 +1295,8 @@ mod tests {
             assert!(e.contains("fitness.noisy_episode_s: must be"), "{bad}: {e}");
         }
         // Without noise-free generations there is no "after" for it to act on.
-        let e = Config::from_toml("[fitness]\nnoisy_episode_s = 50.0\n").unwrap_err();
+        let e = Config::from_toml("[fitness]\nquiet_generations = 0\nnoisy_episode_s = 50.0\n")
+            .unwrap_err();
         assert!(
             e.to_string().contains("quiet_generations, which is 0"),
             "{e}"
@@ -1264,7 +1305,7 @@ mod tests {
 
     #[test]
     fn the_heading_weight_grows_in_with_the_episodes() {
-        let mut c = Config::default();
+        let mut c = Config::paper();
         c.fitness.heading_weight = 0.8;
         assert_eq!(c.heading_weight(0), 0.0);
         assert!((c.heading_weight(50) - 0.4).abs() < 1e-12);

@@ -279,7 +279,7 @@ mod tests {
 
     #[test]
     fn genes_make_open_and_closed_loop_genomes() {
-        let walker = Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+        let walker = Genome::from_json(include_str!("../examples/walker-paper.json")).unwrap();
         let open = genes_of(&walker, GENOME_LEN);
         assert_eq!(genome_of(&open), Some(walker));
         let mut closed = genes_of(&walker, CLOSED_LOOP_LEN);

@@ -17,10 +17,13 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 /// Evolve walking gaits for the simulated 19-DoF Bioloid, as in the paper, faster.
 ///
-/// With no arguments it runs the built-in default configuration (CMA-ES, full AX-12 servo
-/// model with 1° backlash, paper noise) into a new directory under runs/, and at the end
-/// validates the best genome for 120 s on several noise seeds. The best genome is kept
-/// as best.json and as the flashable best.bin.
+/// With no arguments it runs the built-in default configuration into a new directory
+/// under runs/: CMA-ES on the full AX-12 servo model with 1° backlash, 400 noise-free
+/// generations, then 140 under paper noise with 1.5 times its pushes (the gait that
+/// transfers best of those we know how to breed). At the end it checks the best genome for
+/// 120 s on 4 noise seeds and runs the transfer matrix (20 fresh seeds a robot), whose
+/// verdict is the run's. The best genome is kept as best.json and as the flashable
+/// best.bin. The paper's own set-up: --config evolve/examples/paper.toml.
 ///
 /// A run can be stopped at any time (Ctrl-C, or even kill -9) and continued with
 /// --resume; the result is exactly that of an uninterrupted run.
@@ -487,14 +490,25 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
             evaluator.pool(),
         )?;
         if config.validate.transfer_seeds > 0 {
-            if human {
+            let episodes = sim_harness::default_conditions().len() * config.validate.transfer_seeds;
+            let matrix_bar = if human {
                 eprintln!(
                     "evolve: the transfer matrix: {} conditions x {} seeds x {} s",
                     sim_harness::default_conditions().len(),
                     config.validate.transfer_seeds,
                     config.validate.seconds
                 );
-            }
+                let b = ProgressBar::new(episodes as u64);
+                b.set_style(
+                    ProgressStyle::with_template(
+                        "{bar:30} {pos}/{len} episodes | {elapsed_precise} ETA {eta_precise}",
+                    )
+                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
+                );
+                b
+            } else {
+                ProgressBar::hidden()
+            };
             let m = evolve::validate::transfer(
                 g,
                 &config.validate,
@@ -502,7 +516,9 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
                 config.run.seed,
                 evaluator.pool(),
                 &mut v,
+                || matrix_bar.inc(1),
             )?;
+            matrix_bar.finish_and_clear();
             write_atomic(
                 &dir.join("transfer.json"),
                 serde_json::to_string(&m)?.as_bytes(),

@@ -176,13 +176,15 @@ pub fn transfer_nominal(cfg: &ValidateConfig, robot: Robot) -> EpisodeConfig {
 
 /// Runs the transfer matrix (sim-harness's default conditions) on `pool`'s threads, on
 /// `validate.transfer_seeds` seeds of [`transfer_seeds`], and folds its verdict into `v`.
-pub fn transfer(
+/// `on_episode` is called after each of its episodes (for a progress bar), from any thread.
+pub fn transfer<F: Fn() + Sync + Send>(
     genome: &Genome,
     cfg: &ValidateConfig,
     robot: Robot,
     run_seed: u64,
     pool: &rayon::ThreadPool,
     v: &mut Validation,
+    on_episode: F,
 ) -> Result<sim_harness::TransferMatrix, sim_harness::SimError> {
     let seeds = transfer_seeds(run_seed, cfg.transfer_seeds);
     let nominal = transfer_nominal(cfg, robot);
@@ -193,7 +195,7 @@ pub fn transfer(
             &sim_harness::default_conditions(),
             &seeds,
             &sim_harness::AbortThresholds::default(),
-            || (),
+            on_episode,
         )
     })?;
     v.transfer = Some(TransferVerdict {
@@ -245,7 +247,7 @@ mod tests {
 
     #[test]
     fn the_transfer_matrix_decides_the_verdict_on_seeds_of_its_own() {
-        let genome = Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+        let genome = Genome::from_json(include_str!("../examples/walker-paper.json")).unwrap();
         let cfg = ValidateConfig {
             seeds: 1,
             seconds: 1.0,
@@ -259,7 +261,13 @@ mod tests {
         let mut v = validate(&genome, &cfg, Robot::default(), 5, &pool).unwrap();
         // A 1 s walk stands, but it is far below the nominal row's 0.20 m/s.
         assert!(v.passed);
-        let m = transfer(&genome, &cfg, Robot::default(), 5, &pool, &mut v).unwrap();
+        let episodes = std::sync::atomic::AtomicUsize::new(0);
+        let m = transfer(&genome, &cfg, Robot::default(), 5, &pool, &mut v, || {
+            episodes.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        })
+        .unwrap();
+        // The progress callback saw every episode of the matrix, one seed a row.
+        assert_eq!(episodes.into_inner(), m.rows.len());
         let t = v.transfer.clone().unwrap();
         assert_eq!(t.seeds, transfer_seeds(5, 1));
         assert!(!t.seeds.iter().any(|s| v.seeds.contains(s)));

@@ -241,7 +241,7 @@ pub(crate) mod tests {
 
     /// The committed walker and a noisy job of it, seed 7, `episode_s` long.
     fn walker_job(episode_s: f64) -> (Genome, Job) {
-        let genome = Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+        let genome = Genome::from_json(include_str!("../examples/walker-paper.json")).unwrap();
         let job = Job {
             genes: genome.genes().to_vec(),
             seed: 7,

@@ -24,7 +24,7 @@ const EVOLVE: &str = env!("CARGO_BIN_EXE_evolve");
 const BOUND: Duration = Duration::from_secs(300);
 
 fn sphere() -> Config {
-    let mut c = Config::default();
+    let mut c = Config::paper();
     c.search.problem = ProblemKind::Sphere;
     c.search.population = 16;
     c.run.generations = 12;

@@ -640,18 +640,23 @@ fn default_config_is_printed_and_parses() {
 }
 
 #[test]
-fn the_committed_walker_came_from_the_default_configuration() {
-    // README: examples/walker.json is what the default run made with rapier's contact
-    // solver at one iteration, the default before 2026-12-22 (`fitness.pgs_iterations`);
-    // `--config examples/walker-config.toml` reproduces it. The run directory's
-    // config.toml, byte for byte: every section and key is there, so a key added to the
-    // defaults later makes this fail until the walker is evolved again.
-    let text = include_str!("../examples/walker-config.toml");
-    let mut then = Config::default();
+fn the_committed_walkers_came_from_the_default_configuration_of_their_day() {
+    // README: examples/walker.json is what the default run makes today; walker.toml is
+    // that run directory's config.toml, byte for byte: every section and key is there, so
+    // a key added to the defaults later makes this fail until the walker is evolved again.
+    let text = include_str!("../examples/walker.toml");
+    assert_eq!(text, Config::default().to_toml());
+    let g = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+    assert_eq!(g.layout_id(), controller::BIOLOID_19.fingerprint());
+    // examples/walker-paper.json is what the default run made until 2026-12-22: the
+    // paper's set-up (examples/paper.toml) with rapier's contact solver at one iteration
+    // (`fitness.pgs_iterations`), as walker-paper.toml says.
+    let text = include_str!("../examples/walker-paper.toml");
+    let mut then = Config::paper();
     then.fitness.pgs_iterations = 1;
     assert_eq!(text, then.to_toml());
     assert_eq!(Config::from_toml(text).unwrap(), then);
-    let g = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+    let g = controller::Genome::from_json(include_str!("../examples/walker-paper.json")).unwrap();
     assert_eq!(g.layout_id(), controller::BIOLOID_19.fingerprint());
 }
 
@@ -680,10 +685,10 @@ fn the_committed_fast_walker_and_its_validation_belong_together() {
 /// The committed walkers with their configuration, genome and validation report.
 const COMMITTED: [(&str, &str, &str, &str); 2] = [
     (
-        "walker",
-        include_str!("../examples/walker-config.toml"),
-        include_str!("../examples/walker.json"),
-        include_str!("../examples/walker-validation.json"),
+        "walker-paper",
+        include_str!("../examples/walker-paper.toml"),
+        include_str!("../examples/walker-paper.json"),
+        include_str!("../examples/walker-paper-validation.json"),
     ),
     (
         "fast-walker-5",
@@ -738,7 +743,7 @@ fn from_a_genome_starts_there_and_a_bad_file_is_refused() {
     let cfg_path = tmp.path().join("tiny.toml");
     std::fs::write(&cfg_path, config.to_toml()).unwrap();
     let runs = tmp.path().join("runs");
-    let walker = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/walker.json");
+    let walker = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/walker-paper.json");
 
     let status = evolve_bin()
         .args([
@@ -789,7 +794,8 @@ fn closed_loop_run(
     steering: bool,
     genes: usize,
 ) -> (Config, controller::Genome, u16) {
-    let walker = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+    let walker =
+        controller::Genome::from_json(include_str!("../examples/walker-paper.json")).unwrap();
     let mut config = tiny_walk(StrategyKind::Cmaes);
     config.search.feedback = true;
     config.search.entrainment = entrainment;
@@ -827,7 +833,8 @@ fn walk_differently(config: &Config, a: Vec<f32>, b: Vec<f32>) {
 
 #[test]
 fn a_closed_loop_run_evolves_the_coupling_around_the_open_loop_gait() {
-    let walker = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+    let walker =
+        controller::Genome::from_json(include_str!("../examples/walker-paper.json")).unwrap();
     let (config, g, version) = closed_loop_run(false, false, evolve::job::CLOSED_LOOP_LEN);
     // best.bin is a closed-loop genome (format version 2) near the walker.
     assert!(g.is_closed_loop());
@@ -944,7 +951,7 @@ fn feedback_from_an_open_loop_genome_starts_at_zero_coupling() {
     let cfg_path = tmp.path().join("tiny.toml");
     std::fs::write(&cfg_path, config.to_toml()).unwrap();
     let runs = tmp.path().join("runs");
-    let walker = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/walker.json");
+    let walker = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/walker-paper.json");
     let run = |name: &str, from: &Path, feedback: bool| {
         let mut cmd = evolve_bin();
         cmd.args(["--quiet", "--no-validate", "--name", name, "--from"])

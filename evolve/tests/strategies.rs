@@ -13,7 +13,7 @@ fn solve(
     target: f64,
 ) -> (f64, u64) {
     let dir = tempfile::tempdir().unwrap();
-    let mut c = Config::default();
+    let mut c = Config::paper();
     c.search.strategy = strategy;
     c.search.problem = problem;
     c.search.population = population;

@@ -1091,7 +1091,7 @@ mod tests {
     /// The committed walker and a noise-free episode of `seconds`.
     fn walker_for(seconds: f64) -> (controller::Genome, EpisodeConfig) {
         let genome =
-            controller::Genome::from_json(include_str!("../../evolve/examples/walker.json"))
+            controller::Genome::from_json(include_str!("../../evolve/examples/walker-paper.json"))
                 .unwrap();
         let mut cfg = EpisodeConfig::with_noise(NoiseLevel::None);
         cfg.duration_s = seconds;

@@ -390,7 +390,8 @@ mod tests {
     fn an_open_loop_gait_ignores_the_setpoint_and_fails() {
         // The committed open-loop walker cannot feel its heading: the step changes nothing
         // and it fails the test, while the track and the figures are those of its walk.
-        let genome = Genome::from_json(include_str!("../../evolve/examples/walker.json")).unwrap();
+        let genome =
+            Genome::from_json(include_str!("../../evolve/examples/walker-paper.json")).unwrap();
         let mut nominal = EpisodeConfig::with_noise(NoiseLevel::Paper);
         nominal.duration_s = 6.0;
         let test = SteerTest {

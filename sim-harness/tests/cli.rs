@@ -213,7 +213,7 @@ fn push_scale_makes_the_pushes_harder_and_refuses_bad_factors() {
 fn compliance_slope_sets_the_servos_and_serve_leaves_it_to_the_bus() {
     let walker = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../evolve/examples/walker.json"
+        "/../evolve/examples/walker-paper.json"
     );
     let run = |slope: &str| {
         let out = succeed(bin().args([

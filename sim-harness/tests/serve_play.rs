@@ -2,7 +2,7 @@
 //! (the `serialport` path on both sides, the real binaries), and the robot walks what the
 //! same genome walks in `sim-harness run` with the same settings.
 //!
-//! The genome is `evolve/examples/walker.json` when it is committed, otherwise the built-in
+//! The genome is `evolve/examples/walker-paper.json` when it is committed, otherwise the built-in
 //! marching gait. The tolerance is argued in the README ("Serving the robot on a bus").
 
 use std::io::{BufRead, BufReader};
@@ -53,7 +53,7 @@ fn tmp(name: &str) -> PathBuf {
 
 /// The committed walker, or the marching gait written to a temp file.
 fn genome_file() -> (PathBuf, Genome) {
-    let walker = Path::new(env!("CARGO_MANIFEST_DIR")).join("../evolve/examples/walker.json");
+    let walker = Path::new(env!("CARGO_MANIFEST_DIR")).join("../evolve/examples/walker-paper.json");
     if let Ok(bytes) = std::fs::read(&walker) {
         let g = Genome::from_file_bytes(&bytes).expect("the committed walker parses");
         return (walker, g);

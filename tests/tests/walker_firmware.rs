@@ -536,7 +536,7 @@ const DISTANCE_TOLERANCE_M: f64 = 0.12;
 #[test]
 fn the_emulated_mcu_walks_the_virtual_robot_as_far_as_sim_harness_run() {
     let root = workspace_root();
-    let walker = root.join("evolve/examples/walker.json");
+    let walker = root.join("evolve/examples/walker-paper.json");
     let fw = root.join("firmware/walker");
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let target = fw.join("target/walker-genome");
