@@ -1022,10 +1022,20 @@ fn feedback_from_an_open_loop_genome_starts_at_zero_coupling() {
 }
 
 #[test]
-fn the_committed_closed_loop_walker_and_its_matrix_belong_together() {
-    // README "Closed loop": examples/walker-feedback.json and the open-loop fast-walker-5
-    // on one transfer matrix of the same 20 fresh seeds, each file naming its genome.
+fn the_committed_walkers_and_their_matrices_belong_together() {
+    // README "Closed loop" and evolve/README "What it reaches": the committed walkers on
+    // one transfer matrix of the same 20 fresh seeds, each file naming its genome.
     for (genome, matrix, closed) in [
+        (
+            include_str!("../examples/walker.json"),
+            include_str!("../examples/walker-transfer.json"),
+            false,
+        ),
+        (
+            include_str!("../examples/walker-paper.json"),
+            include_str!("../examples/walker-paper-transfer.json"),
+            false,
+        ),
         (
             include_str!("../examples/walker-feedback.json"),
             include_str!("../examples/walker-feedback-transfer.json"),
