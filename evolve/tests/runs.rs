@@ -683,7 +683,13 @@ fn the_committed_fast_walker_and_its_validation_belong_together() {
 }
 
 /// The committed walkers with their configuration, genome and validation report.
-const COMMITTED: [(&str, &str, &str, &str); 2] = [
+const COMMITTED: [(&str, &str, &str, &str); 3] = [
+    (
+        "walker",
+        include_str!("../examples/walker.toml"),
+        include_str!("../examples/walker.json"),
+        include_str!("../examples/walker-validation.json"),
+    ),
     (
         "walker-paper",
         include_str!("../examples/walker-paper.toml"),
@@ -703,6 +709,8 @@ fn the_committed_validation_reports_carry_their_genomes_hash() {
     // The hashes computed apart from this code: SHA-256 of the SO2G bytes of each genome
     // (an independent encoder of the file format, checked against evolve's best.bin).
     let independent = [
+        // walker.json: `sha256sum best.bin` of the run that made it.
+        "3c07f169a3818e606aed99580cbb68046ffa1a62896c221e474603e80ba78a44",
         "c5f0a261b8cd6126bf2d931658e0b9e6c4638a40e3d8be340e101e878e7169ed",
         "2874832fb5a1d359da67e3ce1ccc41bb4ec54413c1505a87283693cebf2227b2",
     ];
