@@ -287,6 +287,19 @@ fn main() -> ExitCode {
     }
 }
 
+/// A progress bar of `len` steps drawn with `template`, or a hidden one when the output
+/// is not for a person (`--quiet`, `--json`).
+fn progress_bar(human: bool, len: u64, template: &str) -> ProgressBar {
+    if !human {
+        return ProgressBar::hidden();
+    }
+    let b = ProgressBar::new(len);
+    b.set_style(
+        ProgressStyle::with_template(template).unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    b
+}
+
 fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
     if args.print_default_config {
         print!("{}", Config::documented_default());
@@ -355,28 +368,21 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
             eprintln!("evolve: resuming at generation {}", run.state().generation);
         }
     }
-    let bar = if human {
-        // The bar counts work (simulated seconds per genome, in tenths), not generations:
-        // the episodes grow over the schedule, and an ETA by generations said 5 min for a
-        // 40 min run (issue 23).
-        let work = |g: u64| (10.0 * config.cost_before_s(g)).round() as u64;
-        let b = ProgressBar::new(work(config.run.generations));
-        b.set_style(
-            ProgressStyle::with_template(
-                "{bar:30} {prefix} | {msg} | {elapsed_precise} ETA {eta_precise}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        b.set_position(work(run.state().generation));
-        b.set_prefix(format!(
-            "gen {}/{}",
-            run.state().generation,
-            config.run.generations
-        ));
-        b
-    } else {
-        ProgressBar::hidden()
-    };
+    // The bar counts work (simulated seconds per genome, in tenths), not generations: the
+    // episodes grow over the schedule, and an ETA by generations said 5 min for a 40 min
+    // run (issue 23).
+    let work = |g: u64| (10.0 * config.cost_before_s(g)).round() as u64;
+    let bar = progress_bar(
+        human,
+        work(config.run.generations),
+        "{bar:30} {prefix} | {msg} | {elapsed_precise} ETA {eta_precise}",
+    );
+    bar.set_position(work(run.state().generation));
+    bar.set_prefix(format!(
+        "gen {}/{}",
+        run.state().generation,
+        config.run.generations
+    ));
 
     let t0 = Instant::now();
     let evals0 = run.state().evaluations;
@@ -490,25 +496,18 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
             evaluator.pool(),
         )?;
         if config.validate.transfer_seeds > 0 {
-            let episodes = sim_harness::default_conditions().len() * config.validate.transfer_seeds;
-            let matrix_bar = if human {
+            let conditions = sim_harness::default_conditions().len();
+            if human {
                 eprintln!(
-                    "evolve: the transfer matrix: {} conditions x {} seeds x {} s",
-                    sim_harness::default_conditions().len(),
-                    config.validate.transfer_seeds,
-                    config.validate.seconds
+                    "evolve: the transfer matrix: {conditions} conditions x {} seeds x {} s",
+                    config.validate.transfer_seeds, config.validate.seconds
                 );
-                let b = ProgressBar::new(episodes as u64);
-                b.set_style(
-                    ProgressStyle::with_template(
-                        "{bar:30} {pos}/{len} episodes | {elapsed_precise} ETA {eta_precise}",
-                    )
-                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
-                );
-                b
-            } else {
-                ProgressBar::hidden()
-            };
+            }
+            let matrix_bar = progress_bar(
+                human,
+                (conditions * config.validate.transfer_seeds) as u64,
+                "{bar:30} {pos}/{len} episodes | {elapsed_precise} ETA {eta_precise}",
+            );
             let m = evolve::validate::transfer(
                 g,
                 &config.validate,
