@@ -1176,6 +1176,45 @@ mod tests {
         assert_eq!(t.randomize.backlash_deg, Some([0.5, 2.5]));
     }
 
+    /// Every committed configuration (the examples and the run records under
+    /// `docs/transfer/runs/`, whose commands `docs/experiments.md` gives) still parses and
+    /// validates, so that the notebook's commands still start. A MuJoCo run needs the
+    /// feature; a `[[condition]]` file is a transfer matrix's rows and parses as those.
+    #[test]
+    fn every_committed_configuration_parses() {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+        let mut n = 0;
+        for dir in ["evolve/examples", "docs/transfer/runs"] {
+            let entries = std::fs::read_dir(format!("{root}/{dir}")).unwrap();
+            for path in entries.map(|e| e.unwrap().path()) {
+                if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+                    continue;
+                }
+                let text = std::fs::read_to_string(&path).unwrap();
+                if text.contains("[[condition]]") {
+                    // A row list for `sim-harness transfer --conditions`, not a run.
+                    let rows = sim_harness::transfer::parse_conditions(&text)
+                        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                    assert!(!rows.is_empty(), "{}", path.display());
+                    n += 1;
+                    continue;
+                }
+                let c: Config =
+                    toml::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                match c.validate() {
+                    Ok(()) => {}
+                    Err(e)
+                        if !cfg!(feature = "mujoco")
+                            && c.fitness.engine == sim_harness::EngineKind::Mujoco
+                            && e.to_string().contains("--features mujoco") => {}
+                    Err(e) => panic!("{}: {e}", path.display()),
+                }
+                n += 1;
+            }
+        }
+        assert!(n >= 20, "only {n} configurations found");
+    }
+
     #[test]
     fn unknown_keys_are_named() {
         let e = Config::from_toml("[search]\npopulaton = 8\n").unwrap_err();

@@ -80,10 +80,14 @@ impl Selection {
                 w.min_survived_s, self.seconds
             ),
         };
+        // A generation's best is named by its generation already.
+        let which = if w.source.starts_with("generation ") {
+            w.source.clone()
+        } else {
+            format!("{} (generation {})", w.source, w.generation)
+        };
         format!(
-            "chose {} (generation {}) of {} finalists: {:.3} m, {:.3} m/s on {} fresh seeds x {} s, {ends}",
-            w.source,
-            w.generation,
+            "chose {which} of {} finalists: {:.3} m, {:.3} m/s on {} fresh seeds x {} s, {ends}",
             self.finalists.len(),
             w.mean_fitness,
             w.mean_speed_mps,
@@ -473,11 +477,17 @@ mod tests {
         };
         assert_eq!(
             s.summary(),
-            "chose generation 537 (generation 537) of 2 finalists: 14.876 m, 0.123 m/s \
+            "chose generation 537 of 2 finalists: 14.876 m, 0.123 m/s \
              on 4 fresh seeds x 120 s, fell on 0 of them"
         );
         s.chosen = 0;
         s.finalists[0].falls = None;
+        assert!(
+            s.summary()
+                .starts_with("chose best 1 (generation 537) of 2"),
+            "{}",
+            s.summary()
+        );
         assert!(
             s.summary()
                 .ends_with("walked >= 61.2 s of 120 s (to a fall or the path's edge)"),
