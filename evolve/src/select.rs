@@ -80,11 +80,13 @@ impl Selection {
                 w.min_survived_s, self.seconds
             ),
         };
-        // A generation's best is named by its generation already.
-        let which = if w.source.starts_with("generation ") {
-            w.source.clone()
+        // A generation's best (`candidates` names it "generation N") says its generation
+        // already; every other source gets it in brackets.
+        let generation = format!("generation {}", w.generation);
+        let which = if w.source == generation {
+            generation
         } else {
-            format!("{} (generation {})", w.source, w.generation)
+            format!("{} ({generation})", w.source)
         };
         format!(
             "chose {which} of {} finalists: {:.3} m, {:.3} m/s on {} fresh seeds x {} s, {ends}",
