@@ -62,6 +62,9 @@ pub struct Config {
     pub select: SelectConfig,
     /// The robustness check of the best genome at the end.
     pub validate: ValidateConfig,
+    /// Checks during the run: every few generations the generation's best genome is
+    /// checked in the engine of record, and the run can end at the first that passes.
+    pub probe: ProbeConfig,
     /// Domain randomisation: ranges of robot and floor settings, one draw per noisy
     /// episode (search and final choice) from that episode's seed
     /// ([`sim_harness::Randomization`]: `backlash_deg`, `supply_v`, `friction`,
@@ -340,6 +343,53 @@ pub struct ValidateConfig {
     /// `transfer.json` and `transfer.png`, and its verdict becomes the validation's.
     /// 0: no matrix, the check alone decides. Each seed costs 16 episodes.
     pub transfer_seeds: usize,
+}
+
+/// `[probe]`: the check of the validation, made during the run on the best genome of
+/// every `every`-th generation, so that `probes.csv` says when the first walker that
+/// passes it was in hand (the wall time to a walker), and the run can end there.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProbeConfig {
+    /// Probe after every this many generations (after generations `every − 1`,
+    /// `2·every − 1`, …). 0 (the default): no probes. A probe does not touch the search:
+    /// a run gives the same generations with probes or without.
+    pub every: u64,
+    /// No probe before this generation (0: from the start). A noise-free generation's
+    /// best is rarely steady under noise: a run with `fitness.quiet_generations` probes
+    /// from the noisy generations on, say.
+    pub from_generation: u64,
+    /// Only a generation best whose speed in the search (`log.csv`'s `best_speed_mps`)
+    /// is at least this is probed, m/s (0: every one): a probe of a gait that cannot
+    /// pass costs a whole check.
+    pub min_search_speed_mps: f64,
+    /// A probe passes when every seed walks `seconds` without a fall (as the validation
+    /// judges, `validate.noise`, `validate.falls_only`) at a mean speed of at least this,
+    /// m/s.
+    pub min_speed_mps: f64,
+    /// Seeds per probe: the same for every probe, in a stream of their own (apart from
+    /// the search's, the final choice's, the validation's and the matrix's).
+    pub seeds: usize,
+    /// Simulated seconds per probe episode.
+    pub seconds: f64,
+    /// End the search at the first probe that passes: its genome is then the run's
+    /// result (`best.json`; no final choice), and the validation at the end, on seeds of
+    /// its own, checks it again.
+    pub stop: bool,
+}
+
+impl Default for ProbeConfig {
+    fn default() -> Self {
+        ProbeConfig {
+            every: 0,
+            from_generation: 0,
+            min_search_speed_mps: 0.0,
+            min_speed_mps: 0.15,
+            seeds: 20,
+            seconds: 120.0,
+            stop: false,
+        }
+    }
 }
 
 impl Default for RunConfig {
@@ -778,6 +828,30 @@ impl Config {
             0,
             1000,
         )?;
+        check_int("probe.every", self.probe.every, 0, 1_000_000)?;
+        check_int(
+            "probe.from_generation",
+            self.probe.from_generation,
+            0,
+            1_000_000,
+        )?;
+        check_f64(
+            "probe.min_search_speed_mps",
+            self.probe.min_search_speed_mps,
+            0.0,
+            10.0,
+        )?;
+        check_f64("probe.min_speed_mps", self.probe.min_speed_mps, 0.0, 10.0)?;
+        check_int("probe.seeds", self.probe.seeds, 1, 1000)?;
+        check_f64("probe.seconds", self.probe.seconds, 0.1, 36_000.0)?;
+        if self.probe.every > 0 && self.search.problem != ProblemKind::Walk {
+            return Err(range(
+                "probe.every",
+                "probes check a walking genome in the simulation: set search.problem = \"walk\" \
+                 or this to 0"
+                    .to_owned(),
+            ));
+        }
         if let Some(start) = &self.search.start {
             let open = controller::GENOME_LEN;
             let closed = crate::job::CLOSED_LOOP_LEN;
@@ -1050,6 +1124,16 @@ falls_only = true            # only a fall fails a seed (the paper's criterion);
 transfer_seeds = 20          # seeds per row of sim-harness's transfer matrix after the check (0: none);
                              # writes transfer.json/.md/.png, and its verdict is the validation's
 
+[probe]                      # the validation's check during the run (probes.csv): the wall time to a walker
+every = 0                    # probe the best genome of every this many generations (0: no probes)
+from_generation = 0          # no probe before this generation (the noise-free ones' bests are rarely steady)
+min_search_speed_mps = 0.0   # only if its speed in the search (log.csv) is at least this
+min_speed_mps = 0.15         # a probe passes when every seed walks without a fall at this mean speed
+seeds = 20                   # seeds per probe (the same for every probe, a stream of their own)
+seconds = 120.0              # per seed; validate.noise and validate.falls_only as the check
+stop = false                 # end the search at the first pass: its genome is the result (no final
+                             # choice); the validation checks it again on its own seeds
+
 [randomize]                  # domain randomisation: each noisy episode's robot drawn from its seed;
                              # empty: none. Keys, all optional, [lo, hi]: backlash_deg, supply_v,
                              # friction, servo_spread, extra_latency_ms, torso_mass_scale, push_scale,
@@ -1135,6 +1219,26 @@ mod tests {
         assert!(e.to_string().contains("backlash"), "{e}");
         let e = Config::from_toml("[randomize]\nfriction = [1.0, 0.2]\n").unwrap_err();
         assert!(e.to_string().contains("randomize.friction"), "{e}");
+    }
+
+    #[test]
+    fn the_probe_table_is_off_by_default_and_its_errors_name_the_key() {
+        assert_eq!(Config::default().probe.every, 0);
+        let c = Config::from_toml("[probe]\nevery = 10\nstop = true\n").unwrap();
+        assert_eq!((c.probe.every, c.probe.stop, c.probe.seeds), (10, true, 20));
+        for (text, key) in [
+            ("[probe]\nseeds = 0\n", "probe.seeds"),
+            ("[probe]\nmin_speed_mps = nan\n", "probe.min_speed_mps"),
+            ("[probe]\nseconds = -1.0\n", "probe.seconds"),
+            (
+                "[search]\nproblem = \"sphere\"\n[probe]\nevery = 5\n",
+                "probe.every",
+            ),
+            ("[probe]\nevry = 5\n", "evry"),
+        ] {
+            let e = Config::from_toml(text).unwrap_err();
+            assert!(e.to_string().contains(key), "{text}: {e}");
+        }
     }
 
     #[test]

@@ -43,3 +43,28 @@ pub struct Best {
     /// The generation it was found in.
     pub generation: u64,
 }
+
+/// One probe of a run (`[probe]`): the check of the validation made during the run on one
+/// generation's best genome; a row of `probes.csv`.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Probe {
+    /// The generation whose best genome was checked.
+    pub generation: u64,
+    /// The SHA-256 of that genome's binary file.
+    pub genome_sha256: String,
+    /// Its mean speed in the search (`log.csv`'s `best_speed_mps`), m/s.
+    pub search_speed_mps: f64,
+    /// Seeds of the probe.
+    pub seeds: usize,
+    /// Of them, the seeds that walked the whole time without a fall.
+    pub walked: usize,
+    /// Mean speed over the seeds, m/s.
+    pub mean_speed_mps: f64,
+    /// Every seed walked, at a mean speed of at least `probe.min_speed_mps`.
+    pub passed: bool,
+    /// Wall time of the probe, seconds.
+    pub probe_s: f64,
+    /// Wall time of the run when the probe ended, seconds: with the first probe that
+    /// passed, the wall time to a walker.
+    pub wall_s: f64,
+}

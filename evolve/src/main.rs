@@ -444,8 +444,21 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
         if args.json {
             println!("{}", serde_json::to_string(&s)?);
         }
+        if run.probe_due().is_some() {
+            let p = run.probe(evaluator.pool())?.cloned();
+            if let (Some(p), true) = (p, human) {
+                bar.suspend(|| eprintln!("evolve: {}", probe_line(&p, &config)));
+            }
+        }
     }
     bar.finish();
+    if run.stopped_by_probe() && human {
+        eprintln!(
+            "evolve: the run ends at its first probe that passed (probe.stop): {} is that \
+             genome, with no final choice",
+            dir.join("best.json").display()
+        );
+    }
 
     if config.select.finalists > 0 && run.state().selection.is_none() && human {
         eprintln!(
@@ -558,6 +571,29 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
     Ok(code)
 }
 
+/// One line on a probe, as the run prints it.
+fn probe_line(p: &evolve::history::Probe, config: &evolve::config::Config) -> String {
+    format!(
+        "probe of generation {}'s best ({:.3} m/s in the search): {} of {} seeds walked {} s, \
+         {:.3} m/s: {} (at {:.0} s of the run, the probe {:.0} s)",
+        p.generation,
+        p.search_speed_mps,
+        p.walked,
+        p.seeds,
+        config.probe.seconds,
+        p.mean_speed_mps,
+        if p.passed {
+            "PASSED"
+        } else if p.walked < p.seeds {
+            "failed"
+        } else {
+            "too slow"
+        },
+        p.wall_s,
+        p.probe_s
+    )
+}
+
 fn report(
     args: &Args,
     dir: &Path,
@@ -585,6 +621,7 @@ fn report(
                     "falls": w.falls,
                 })
             }),
+            "first_probe_passed": run.state().probes.iter().find(|p| p.passed),
             "validation": v.map(|v| serde_json::json!({
                 "genome_sha256": v.genome_sha256,
                 "passed": v.passed,
@@ -608,12 +645,25 @@ fn report(
         wall,
         t0.elapsed().as_secs_f64()
     );
+    let first_pass = run.state().probes.iter().find(|p| p.passed);
+    if let Some(p) = first_pass {
+        eprintln!(
+            "evolve: the first walker that passed a probe: generation {}'s best, at {:.0} s of \
+             the run ({}): {}",
+            p.generation,
+            p.wall_s,
+            dir.join("probes.csv").display(),
+            dir.join("probe.json").display()
+        );
+    }
     if let Some(s) = &run.state().selection {
         eprintln!(
             "evolve: {}: {}",
             s.summary(),
             dir.join("best.json").display()
         );
+    } else if run.stopped_by_probe() {
+        // Said above: best.json is the genome that passed the probe.
     } else if let Some(b) = best {
         eprintln!(
             "evolve: best fitness {:.3} m at {:.3} m/s (generation {}): {}",

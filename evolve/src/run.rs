@@ -10,6 +10,8 @@
 //!   best.bin         the same genome, flashable (binary SO2G)
 //!   fitness.png      best/mean/worst fitness per generation
 //!   finalists.json   the final choice: the strongest candidates re-evaluated, at the end
+//!   probes.csv       the checks during the run ([probe]), one row per probe
+//!   probe.json       the first genome that passed a probe
 //!   validation.json  the robustness check of the best genome, at the end
 //!   best.html        the replay of the best genome's nominal episode (sim-harness view), at the end
 //!   fig4.png         the best genome's oscillator, the paper's Fig. 4, at the end
@@ -26,8 +28,8 @@ use std::time::Instant;
 use controller::{Genome, GenomeFile};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Aggregate, Config, ConfigError};
-use crate::history::{Best, GenStats};
+use crate::config::{Aggregate, Config, ConfigError, ProblemKind};
+use crate::history::{Best, GenStats, Probe};
 pub use crate::job::genome_of;
 use crate::job::{EvalError, Evaluator, Job, Outcome, derive_seed};
 use crate::search::Search;
@@ -65,6 +67,15 @@ pub struct Checkpoint {
     /// (the fall guard, `cmaes.fall_restart_generations`).
     #[serde(default)]
     pub falling_generations: u64,
+    /// The best genome of the last generation (what a probe checks).
+    #[serde(default)]
+    pub generation_best: Option<Best>,
+    /// The probes so far (`[probe]`), oldest first: the rows of `probes.csv`.
+    #[serde(default)]
+    pub probes: Vec<Probe>,
+    /// The first genome that passed a probe.
+    #[serde(default)]
+    pub probe_passed: Option<Best>,
 }
 
 /// Why a run cannot go on.
@@ -200,6 +211,9 @@ impl Run {
             recent: Vec::new(),
             selection: None,
             falling_generations: 0,
+            generation_best: None,
+            probes: Vec::new(),
+            probe_passed: None,
         };
         Ok(Run {
             dir: dir.to_path_buf(),
@@ -239,6 +253,12 @@ impl Run {
             });
         }
         write_atomic(&dir.join("log.csv"), log_csv(&state.history).as_bytes())?;
+        if !state.probes.is_empty() {
+            write_atomic(
+                &dir.join("probes.csv"),
+                probes_csv(&state.probes).as_bytes(),
+            )?;
+        }
         let wall_before = state.history.last().map_or(0.0, |h| h.wall_s);
         Ok(Run {
             dir: dir.to_path_buf(),
@@ -288,20 +308,115 @@ impl Run {
         &self.state
     }
 
-    /// Whether the run has reached its generation or evaluation budget.
+    /// Whether the run has reached its generation or evaluation budget, or ended at a
+    /// probe that passed (`probe.stop`).
     pub fn is_done(&self) -> bool {
         let max_eval = self.config.run.max_evaluations;
         self.state.generation >= self.config.run.generations
             || (max_eval > 0 && self.state.evaluations >= max_eval)
+            || self.stopped_by_probe()
     }
 
-    /// The best genome: the final choice once it is made, else the best evaluation so far.
+    /// The run ended at a probe that passed (`probe.stop`).
+    pub fn stopped_by_probe(&self) -> bool {
+        self.config.probe.stop && self.state.probe_passed.is_some()
+    }
+
+    /// The best genome: the final choice once it is made, else the genome of the probe the
+    /// run stopped at, else the best evaluation so far.
     pub fn best_genome(&self) -> Option<Genome> {
         if let Some(s) = &self.state.selection {
             return genome_of(&s.winner().genes);
         }
-        let b = self.state.best.as_ref()?;
+        let b = if self.stopped_by_probe() {
+            self.state.probe_passed.as_ref()?
+        } else {
+            self.state.best.as_ref()?
+        };
         genome_of(&b.genes)
+    }
+
+    /// The genome a probe should check now (`[probe]`): the last generation's best, when
+    /// that generation is an `every`-th one from `from_generation` on, its search speed is
+    /// at least `min_search_speed_mps`, it has not been probed yet, and no probe has ended
+    /// the run.
+    pub fn probe_due(&self) -> Option<&Best> {
+        let p = &self.config.probe;
+        if p.every == 0
+            || self.stopped_by_probe()
+            || self.config.search.problem != ProblemKind::Walk
+        {
+            return None;
+        }
+        let b = self.state.generation_best.as_ref()?;
+        let due = (b.generation + 1) % p.every == 0
+            && b.generation >= p.from_generation
+            && b.speed_mps >= p.min_search_speed_mps
+            && self
+                .state
+                .probes
+                .last()
+                .is_none_or(|q| q.generation < b.generation);
+        due.then_some(b)
+    }
+
+    /// Runs the probe that is due ([`Run::probe_due`]) on `pool`'s threads: the check of
+    /// `[validate]` (its noise, falls only) with `probe.seeds` × `probe.seconds` on the
+    /// probe seeds, in the engine of record. Appends it to `probes.csv` and the
+    /// checkpoint; the first that passes is written to `probe.json` (and, with
+    /// `probe.stop`, to `best.json`: the run is then done). `None` when none is due.
+    pub fn probe(&mut self, pool: &rayon::ThreadPool) -> Result<Option<&Probe>, RunError> {
+        let Some(b) = self.probe_due().cloned() else {
+            return Ok(None);
+        };
+        let p = self.config.probe.clone();
+        let genome = genome_of(&b.genes).ok_or_else(|| RunError::Checkpoint {
+            path: self.dir.join("checkpoint.json"),
+            message: format!(
+                "generation {}'s best has {} genes",
+                b.generation,
+                b.genes.len()
+            ),
+        })?;
+        let cfg = crate::config::ValidateConfig {
+            seeds: p.seeds,
+            seconds: p.seconds,
+            transfer_seeds: 0,
+            ..self.config.validate.clone()
+        };
+        let t = Instant::now();
+        let v = crate::validate::check(
+            &genome,
+            &cfg,
+            self.config.fitness.robot_of_record(),
+            crate::validate::probe_seeds(self.config.run.seed, p.seeds),
+            pool,
+        )
+        .map_err(|e| RunError::Eval(EvalError::Sim(e)))?;
+        let walked = v.episodes.iter().filter(|m| m.aborted.is_none()).count();
+        let passed = v.passed && v.mean_speed_mps >= p.min_speed_mps;
+        let probe = Probe {
+            generation: b.generation,
+            genome_sha256: v.genome_sha256,
+            search_speed_mps: b.speed_mps,
+            seeds: v.episodes.len(),
+            walked,
+            mean_speed_mps: v.mean_speed_mps,
+            passed,
+            probe_s: t.elapsed().as_secs_f64(),
+            wall_s: self.wall_before + self.started.elapsed().as_secs_f64(),
+        };
+        let first_pass = passed && self.state.probe_passed.is_none();
+        if first_pass {
+            write_atomic(&self.dir.join("probe.json"), genome.to_json().as_bytes())?;
+            self.state.probe_passed = Some(b);
+        }
+        self.state.probes.push(probe);
+        let path = self.dir.join("probes.csv");
+        write_atomic(&path, probes_csv(&self.state.probes).as_bytes())?;
+        // best.json follows the genome the run now ends with.
+        self.save(first_pass && self.stopped_by_probe(), false)?;
+        Ok(self.state.probes.last())
     }
 
     /// Makes the final choice (once the run is done; again after a resume it is the stored
@@ -310,7 +425,8 @@ impl Run {
     /// `finalists.json` and the checkpoint. Does nothing with `select.finalists = 0`.
     pub fn select(&mut self, evaluator: &dyn Evaluator) -> Result<Option<&Selection>, RunError> {
         let cfg = self.config.select.clone();
-        if cfg.finalists == 0 || !self.is_done() {
+        // A run that ended at a probe keeps the genome that passed it.
+        if cfg.finalists == 0 || !self.is_done() || self.stopped_by_probe() {
             return Ok(None);
         }
         if self.state.selection.is_none() {
@@ -499,8 +615,9 @@ impl Run {
         keep_recent(&mut self.state.recent, &gen_best, cap);
         keep_in_hall(&mut self.state.hall, &gen_best, cap);
         if improved {
-            self.state.best = Some(gen_best);
+            self.state.best = Some(gen_best.clone());
         }
+        self.state.generation_best = Some(gen_best);
         self.state.evaluations += outcomes.len() as u64;
         self.state.generation += 1;
         // A run continued past its end (more generations) chooses again at its new end.
@@ -587,6 +704,28 @@ pub fn log_csv(history: &[GenStats]) -> String {
     );
     for h in history {
         s.push_str(&log_row(h));
+    }
+    s
+}
+
+/// `probes.csv` for the probes of a run.
+pub fn probes_csv(probes: &[Probe]) -> String {
+    let mut s = String::from(
+        "generation,genome_sha256,search_speed_mps,seeds,walked,mean_speed_mps,passed,probe_s,wall_s\n",
+    );
+    for p in probes {
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{},{:.3},{:.3}\n",
+            p.generation,
+            p.genome_sha256,
+            p.search_speed_mps,
+            p.seeds,
+            p.walked,
+            p.mean_speed_mps,
+            p.passed,
+            p.probe_s,
+            p.wall_s
+        ));
     }
     s
 }

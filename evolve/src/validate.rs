@@ -127,7 +127,7 @@ pub fn validation_config(cfg: &ValidateConfig, robot: Robot) -> EpisodeConfig {
     ep
 }
 
-/// Runs the check on `pool`'s threads.
+/// Runs the check on `pool`'s threads, on the run's [`validation_seeds`].
 pub fn validate(
     genome: &Genome,
     cfg: &ValidateConfig,
@@ -135,7 +135,37 @@ pub fn validate(
     run_seed: u64,
     pool: &rayon::ThreadPool,
 ) -> Result<Validation, sim_harness::SimError> {
-    let seeds = validation_seeds(run_seed, cfg.seeds);
+    check(
+        genome,
+        cfg,
+        robot,
+        validation_seeds(run_seed, cfg.seeds),
+        pool,
+    )
+}
+
+/// Seeds of the probes during a run (`[probe]`): from the run seed, in a stream of their
+/// own, apart from the search's, the final choice's, the check's and the matrix's.
+pub fn probe_seeds(run_seed: u64, n: usize) -> Vec<u64> {
+    (0..n as u64)
+        .map(|k| derive_seed(run_seed, STREAM_PROBE, STREAM_PROBE, k))
+        .collect()
+}
+
+/// The stream of [`probe_seeds`] (the search's generations are far below it, and the
+/// other streams are `u64::MAX`, `u64::MAX − 1`, `u64::MAX − 2` and the common seeds'
+/// `u64::MAX − 3`).
+const STREAM_PROBE: u64 = u64::MAX - 4;
+
+/// The check of `cfg` (noise, seconds, falls only; `cfg.seeds` is not used) on `seeds`,
+/// on `pool`'s threads: what [`validate`] and the probes share.
+pub fn check(
+    genome: &Genome,
+    cfg: &ValidateConfig,
+    robot: Robot,
+    seeds: Vec<u64>,
+    pool: &rayon::ThreadPool,
+) -> Result<Validation, sim_harness::SimError> {
     let ep = validation_config(cfg, robot);
     let episodes = pool.install(|| run_episodes(genome, &ep, &seeds, || ()))?;
     let passed = all_survived(&episodes);

@@ -644,8 +644,19 @@ fn the_committed_walkers_came_from_the_default_configuration_of_their_day() {
     // README: examples/walker.json is what the default run makes today; walker.toml is
     // that run directory's config.toml, byte for byte: every section and key is there, so
     // a key added to the defaults later makes this fail until the walker is evolved again.
+    // The one exception is `[probe]` (added 2026-12-23, after both runs): off by default,
+    // it does not touch the search (tests/probes.rs; the default run with probes on made
+    // walker-log.csv's 400 noise-free generations row for row, docs/experiments.md), so
+    // the records stay as their runs wrote them and the table is left out here.
+    let without_probes = |c: &Config| {
+        let text = c.to_toml();
+        let start = text.find("[probe]\n").unwrap();
+        let end = start + text[start..].find("\n\n").unwrap() + 2;
+        format!("{}{}", &text[..start], &text[end..])
+    };
+    assert_eq!(Config::default().probe.every, 0, "probes are on by default");
     let text = include_str!("../examples/walker.toml");
-    assert_eq!(text, Config::default().to_toml());
+    assert_eq!(text, without_probes(&Config::default()));
     let g = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
     assert_eq!(g.layout_id(), controller::BIOLOID_19.fingerprint());
     // examples/walker-paper.json is what the default run made until 2026-12-22: the
@@ -654,7 +665,7 @@ fn the_committed_walkers_came_from_the_default_configuration_of_their_day() {
     let text = include_str!("../examples/walker-paper.toml");
     let mut then = Config::paper();
     then.fitness.pgs_iterations = 1;
-    assert_eq!(text, then.to_toml());
+    assert_eq!(text, without_probes(&then));
     assert_eq!(Config::from_toml(text).unwrap(), then);
     let g = controller::Genome::from_json(include_str!("../examples/walker-paper.json")).unwrap();
     assert_eq!(g.layout_id(), controller::BIOLOID_19.fingerprint());
