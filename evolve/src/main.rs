@@ -444,11 +444,11 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
         if args.json {
             println!("{}", serde_json::to_string(&s)?);
         }
-        if run.probe_due().is_some() {
-            let p = run.probe(evaluator.pool())?.cloned();
-            if let (Some(p), true) = (p, human) {
-                bar.suspend(|| eprintln!("evolve: {}", probe_line(&p, &config)));
-            }
+        // Does nothing unless a probe is due (`Run::probe_due`).
+        if let Some(p) = run.probe(evaluator.pool())?.cloned()
+            && human
+        {
+            bar.suspend(|| eprintln!("evolve: {}", probe_line(&p, &config)));
         }
     }
     bar.finish();

@@ -28,7 +28,7 @@ use std::time::Instant;
 use controller::{Genome, GenomeFile};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Aggregate, Config, ConfigError, ProblemKind};
+use crate::config::{Aggregate, Config, ConfigError};
 use crate::history::{Best, GenStats, Probe};
 pub use crate::job::genome_of;
 use crate::job::{EvalError, Evaluator, Job, Outcome, derive_seed};
@@ -342,10 +342,8 @@ impl Run {
     /// the run.
     pub fn probe_due(&self) -> Option<&Best> {
         let p = &self.config.probe;
-        if p.every == 0
-            || self.stopped_by_probe()
-            || self.config.search.problem != ProblemKind::Walk
-        {
+        // `Config::validate` refuses probes of a problem other than walking.
+        if p.every == 0 || self.stopped_by_probe() {
             return None;
         }
         let b = self.state.generation_best.as_ref()?;
