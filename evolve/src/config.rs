@@ -372,6 +372,12 @@ pub struct ProbeConfig {
     pub seeds: usize,
     /// Simulated seconds per probe episode.
     pub seconds: f64,
+    /// A probe ends at its first seed that falls (the default; or leaves the path, with
+    /// `validate.falls_only = false`): it has failed then, and the episodes still running
+    /// stop. The verdict is the same as the whole check's; a
+    /// failed probe's counts in `probes.csv` are then of the seeds that ran to their end
+    /// before the stop, which depend on the thread count. `false`: every seed runs.
+    pub until_fall: bool,
     /// End the search at the first probe that passes: its genome is then the run's
     /// result (`best.json`; no final choice), and the validation at the end, on seeds of
     /// its own, checks it again.
@@ -387,6 +393,7 @@ impl Default for ProbeConfig {
             min_speed_mps: 0.15,
             seeds: 20,
             seconds: 120.0,
+            until_fall: true,
             stop: false,
         }
     }
@@ -1131,6 +1138,8 @@ min_search_speed_mps = 0.0   # only if its speed in the search (log.csv) is at l
 min_speed_mps = 0.15         # a probe passes when every seed walks without a fall at this mean speed
 seeds = 20                   # seeds per probe (the same for every probe, a stream of their own)
 seconds = 120.0              # per seed; validate.noise and validate.falls_only as the check
+until_fall = true            # a probe ends at its first fall (failed; the counts are then of the
+                             # seeds that ran to their end); false: every seed runs
 stop = false                 # end the search at the first pass: its genome is the result (no final
                              # choice); the validation checks it again on its own seeds
 

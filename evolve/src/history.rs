@@ -54,11 +54,12 @@ pub struct Probe {
     pub genome_sha256: String,
     /// Its mean speed in the search (`log.csv`'s `best_speed_mps`), m/s.
     pub search_speed_mps: f64,
-    /// Seeds of the probe.
+    /// Seeds of the probe that ran to their end: all of them, unless `probe.until_fall`
+    /// ended a failed probe at a fall first.
     pub seeds: usize,
     /// Of them, the seeds that walked the whole time without a fall.
     pub walked: usize,
-    /// Mean speed over the seeds, m/s.
+    /// Mean speed over those seeds, m/s.
     pub mean_speed_mps: f64,
     /// Every seed walked, at a mean speed of at least `probe.min_speed_mps`.
     pub passed: bool,

@@ -574,13 +574,18 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
 /// One line on a probe, as the run prints it.
 fn probe_line(p: &evolve::history::Probe, config: &evolve::config::Config) -> String {
     format!(
-        "probe of generation {}'s best ({:.3} m/s in the search): {} of {} seeds walked {} s, \
+        "probe of generation {}'s best ({:.3} m/s in the search): {} of {} seeds walked {} s{}, \
          {:.3} m/s: {} (at {:.0} s of the run, the probe {:.0} s)",
         p.generation,
         p.search_speed_mps,
         p.walked,
         p.seeds,
         config.probe.seconds,
+        if p.seeds < config.probe.seeds {
+            format!(" (of {}: it ended at a fall)", config.probe.seeds)
+        } else {
+            String::new()
+        },
         p.mean_speed_mps,
         if p.passed {
             "PASSED"

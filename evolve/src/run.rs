@@ -389,6 +389,7 @@ impl Run {
             self.config.fitness.robot_of_record(),
             crate::validate::probe_seeds(self.config.run.seed, p.seeds),
             pool,
+            p.until_fall,
         )
         .map_err(|e| RunError::Eval(EvalError::Sim(e)))?;
         let walked = v.episodes.iter().filter(|m| m.aborted.is_none()).count();

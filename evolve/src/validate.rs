@@ -6,7 +6,9 @@
 
 use controller::Genome;
 use serde::{Deserialize, Serialize};
-use sim_harness::{AbortReason, EpisodeConfig, Metrics, all_survived, run_episodes};
+use sim_harness::{
+    AbortReason, EpisodeConfig, Metrics, all_survived, run_episodes, run_episodes_until_abort,
+};
 
 use crate::config::{Robot, ValidateConfig};
 use crate::job::derive_seed;
@@ -141,6 +143,7 @@ pub fn validate(
         robot,
         validation_seeds(run_seed, cfg.seeds),
         pool,
+        false,
     )
 }
 
@@ -158,17 +161,33 @@ pub fn probe_seeds(run_seed: u64, n: usize) -> Vec<u64> {
 const STREAM_PROBE: u64 = u64::MAX - 4;
 
 /// The check of `cfg` (noise, seconds, falls only; `cfg.seeds` is not used) on `seeds`,
-/// on `pool`'s threads: what [`validate`] and the probes share.
+/// on `pool`'s threads: what [`validate`] and the probes share. With `until_fall` it ends
+/// at the first seed that fails ([`run_episodes_until_abort`]): the verdict is the same,
+/// and when it fails, `seeds` and `episodes` are only those that ran to their end before
+/// the stop (which ones depends on the threads).
 pub fn check(
     genome: &Genome,
     cfg: &ValidateConfig,
     robot: Robot,
     seeds: Vec<u64>,
     pool: &rayon::ThreadPool,
+    until_fall: bool,
 ) -> Result<Validation, sim_harness::SimError> {
     let ep = validation_config(cfg, robot);
-    let episodes = pool.install(|| run_episodes(genome, &ep, &seeds, || ()))?;
-    let passed = all_survived(&episodes);
+    let (seeds, episodes, cut) = if until_fall {
+        let ran = pool.install(|| run_episodes_until_abort(genome, &ep, &seeds))?;
+        let cut = ran.iter().any(Option::is_none);
+        let (seeds, episodes) = seeds
+            .iter()
+            .zip(ran)
+            .filter_map(|(&s, m)| Some((s, m?)))
+            .unzip();
+        (seeds, episodes, cut)
+    } else {
+        let episodes = pool.install(|| run_episodes(genome, &ep, &seeds, || ()))?;
+        (seeds, episodes, false)
+    };
+    let passed = !cut && all_survived(&episodes);
     let n = episodes.len().max(1) as f64;
     Ok(Validation {
         genome_sha256: genome.sha256_hex(),

@@ -145,3 +145,48 @@ fn a_probe_that_a_kill_cut_off_is_made_after_the_resume() {
     assert!(run.probe(ev.pool()).unwrap().unwrap().passed);
     assert!(run.is_done() && run.probe_due().is_none());
 }
+
+/// `probe.until_fall`: a probe ends at its first fall with the verdict of the whole check.
+#[test]
+fn a_check_until_the_first_fall_has_the_whole_checks_verdict() {
+    use evolve::config::{Robot, ValidateConfig};
+    use evolve::validate::{check, probe_seeds};
+    let walker = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+    // The walker's oscillator with every neuron weight at 1: the joints swing far past
+    // the gait's range and the robot throws itself over.
+    let mut genes = *walker.genes();
+    genes[4..].fill(1.0);
+    let wild = controller::Genome::for_layout(genes, &controller::BIOLOID_19).unwrap();
+    let cfg = ValidateConfig {
+        seconds: 3.0,
+        ..ValidateConfig::default()
+    };
+    let seeds = probe_seeds(5, 6);
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let whole = check(&wild, &cfg, Robot::default(), seeds.clone(), &pool, false).unwrap();
+        let cut = check(&wild, &cfg, Robot::default(), seeds.clone(), &pool, true).unwrap();
+        assert!(!whole.passed && !cut.passed);
+        assert_eq!(whole.episodes.len(), 6);
+        assert!(cut.episodes.len() < 6, "{threads} threads: every seed ran");
+        assert_eq!(cut.seeds.len(), cut.episodes.len());
+        assert!(cut.episodes.iter().any(|m| m.aborted.is_some()));
+        // What ran is the whole check's, seed for seed.
+        for (s, m) in cut.seeds.iter().zip(&cut.episodes) {
+            let k = seeds.iter().position(|x| x == s).unwrap();
+            assert_eq!(
+                m.deterministic_bits(),
+                whole.episodes[k].deterministic_bits()
+            );
+        }
+        // A genome that does not fall is checked on every seed, as the whole check does.
+        let a = check(&walker, &cfg, Robot::default(), seeds.clone(), &pool, true).unwrap();
+        let b = check(&walker, &cfg, Robot::default(), seeds.clone(), &pool, false).unwrap();
+        assert!(a.passed && b.passed);
+        assert_eq!(a.seeds, b.seeds);
+        assert_eq!(a.mean_speed_mps.to_bits(), b.mean_speed_mps.to_bits());
+    }
+}

@@ -380,6 +380,42 @@ pub fn run_episodes<F: Fn() + Sync>(
         .collect()
 }
 
+/// The robustness check as a yes-or-no question, answered as soon as it can be: as
+/// [`run_episodes`], but once an episode ends aborted (a fall, or a path lost when the
+/// thresholds watch it), the episodes still running stop where they are and those not yet
+/// started are not run. Returns the metrics of each seed's episode that reached its end,
+/// `None` for the others. The verdict ([`all_survived`] of the `Some`s, and whether any is
+/// `None`) is the one [`run_episodes`] gives, whatever the thread count; which seeds ran
+/// before the stop depends on the threads and their timing. When no episode aborts, the
+/// metrics are [`run_episodes`]'s bit for bit. `evolve`'s probes use it: a failed check
+/// costs about its first fall instead of all its seeds.
+pub fn run_episodes_until_abort(
+    genome: &Genome,
+    cfg: &EpisodeConfig,
+    seeds: &[u64],
+) -> Result<Vec<Option<Metrics>>, SimError> {
+    use core::sync::atomic::{AtomicBool, Ordering};
+    use rayon::prelude::*;
+    let stop = AtomicBool::new(false);
+    seeds
+        .par_iter()
+        .map(|&s| {
+            if stop.load(Ordering::Relaxed) {
+                return Ok(None);
+            }
+            let mut e = Episode::new(genome, cfg, s)?;
+            if !e.run_while(|| !stop.load(Ordering::Relaxed)) {
+                return Ok(None);
+            }
+            let m = e.metrics();
+            if m.aborted.is_some() {
+                stop.store(true, Ordering::Relaxed);
+            }
+            Ok(Some(m))
+        })
+        .collect()
+}
+
 /// The verdict of a robustness check: every episode ran to its end.
 pub fn all_survived(episodes: &[Metrics]) -> bool {
     episodes.iter().all(|m| m.aborted.is_none())
@@ -750,12 +786,19 @@ impl Episode {
 
     /// Steps until the run ends; returns the metrics.
     pub fn run_to_end(&mut self) -> Metrics {
+        self.run_while(|| true);
+        self.metrics()
+    }
+
+    /// Steps to the end while `go()` says yes, asking it before every step; true when the
+    /// episode reached its end. What [`run_episodes_until_abort`] stops episodes with.
+    pub fn run_while(&mut self, mut go: impl FnMut() -> bool) -> bool {
         let t = Instant::now();
-        while self.phase != Phase::Done {
+        while self.phase != Phase::Done && go() {
             self.step();
         }
         self.wall_s += t.elapsed().as_secs_f64();
-        self.metrics()
+        self.phase == Phase::Done
     }
 
     /// The metrics so far (final once [`Episode::is_done`]).

@@ -28,6 +28,7 @@ pub use engine::{Engine, EngineKind, build_engine};
 pub use episode::{
     AbortReason, AbortThresholds, Episode, EpisodeConfig, HeadingHold, Metrics, NoiseConfig,
     NoiseLevel, SimError, all_survived, run_episode, run_episode_recorded, run_episodes,
+    run_episodes_until_abort,
 };
 pub use model::{ModelError, RobotModel};
 pub use randomize::Randomization;

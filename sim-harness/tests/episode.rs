@@ -4,7 +4,8 @@ use controller::{BIOLOID_19, Genome};
 use rand_core::SeedableRng;
 use rayon::prelude::*;
 use sim_harness::{
-    AbortReason, EpisodeConfig, Metrics, NoiseConfig, NoiseLevel, SimError, run_episode,
+    AbortReason, Episode, EpisodeConfig, Metrics, NoiseConfig, NoiseLevel, SimError, all_survived,
+    run_episode, run_episodes, run_episodes_until_abort,
 };
 
 fn paper_initial(seed: u64) -> Genome {
@@ -90,6 +91,73 @@ fn a_collapsing_robot_is_aborted_as_fallen() {
         "{m:?}"
     );
     assert!(m.survived_s < 5.0);
+}
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+}
+
+#[test]
+fn run_while_stops_where_it_is_told_and_goes_on_from_there() {
+    let cfg = short(NoiseLevel::Paper, 2.0);
+    let mut e = Episode::new(&Genome::standing(), &cfg, 3).unwrap();
+    let mut steps = 0;
+    assert!(!e.run_while(|| {
+        steps += 1;
+        steps <= 10
+    }));
+    assert!(!e.is_done());
+    // Asked before each step: ten steps were made, the eleventh was refused.
+    assert_eq!(steps, 11);
+    assert!(e.run_while(|| true) && e.is_done());
+    let whole = run_episode(&Genome::standing(), &cfg, 3).unwrap();
+    assert!(same(&e.metrics(), &whole), "a pause changed the episode");
+}
+
+/// The check that stops at the first abort gives the verdict of the whole check.
+#[test]
+fn the_check_until_an_abort_stops_there_with_the_same_verdict() {
+    let seeds = [7, 8, 9, 10];
+    // Every joint limp: every seed falls. On one thread the seeds run in order, and the
+    // first fall ends the check.
+    let mut limp = short(NoiseLevel::None, 5.0);
+    limp.sim.supply_v = 0.0;
+    let g = Genome::standing();
+    let cut = pool(1)
+        .install(|| run_episodes_until_abort(&g, &limp, &seeds))
+        .unwrap();
+    assert!(
+        cut[0].as_ref().is_some_and(|m| m.aborted.is_some()),
+        "{cut:?}"
+    );
+    assert!(cut[1..].iter().all(Option::is_none), "{cut:?}");
+    let whole = pool(1)
+        .install(|| run_episodes(&g, &limp, &seeds, || ()))
+        .unwrap();
+    assert!(!all_survived(&whole));
+    // On two threads the stop may come later, never without a fall among what ran.
+    let cut = pool(2)
+        .install(|| run_episodes_until_abort(&g, &limp, &seeds))
+        .unwrap();
+    assert!(cut.iter().flatten().any(|m| m.aborted.is_some()), "{cut:?}");
+    // Nothing aborts: every episode runs, and its metrics are the whole check's.
+    let cfg = short(NoiseLevel::Paper, 2.0);
+    let whole = pool(2)
+        .install(|| run_episodes(&g, &cfg, &seeds, || ()))
+        .unwrap();
+    assert!(all_survived(&whole));
+    for threads in [1, 2] {
+        let all = pool(threads)
+            .install(|| run_episodes_until_abort(&g, &cfg, &seeds))
+            .unwrap();
+        assert_eq!(all.len(), seeds.len());
+        for (a, b) in all.iter().zip(&whole) {
+            assert!(a.as_ref().is_some_and(|a| same(a, b)), "{a:?}\n{b:?}");
+        }
+    }
 }
 
 #[test]
