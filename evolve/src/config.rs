@@ -374,9 +374,9 @@ pub struct ProbeConfig {
     pub seconds: f64,
     /// A probe ends at its first seed that falls (the default; or leaves the path, with
     /// `validate.falls_only = false`): it has failed then, and the episodes still running
-    /// stop. The verdict is the same as the whole check's; a
-    /// failed probe's counts in `probes.csv` are then of the seeds that ran to their end
-    /// before the stop, which depend on the thread count. `false`: every seed runs.
+    /// stop. The verdict is the same as the whole check's; a failed probe's counts in
+    /// `probes.csv` are then of the seeds that ran to their end before the stop, which
+    /// depend on the thread count. `false`: every seed runs.
     pub until_fall: bool,
     /// End the search at the first probe that passes: its genome is then the run's
     /// result (`best.json`; no final choice), and the validation at the end, on seeds of
