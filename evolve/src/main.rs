@@ -460,7 +460,12 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
         );
     }
 
-    if config.select.finalists > 0 && run.state().selection.is_none() && human {
+    // A run that ended at a probe makes no final choice (`Run::select` does nothing).
+    if config.select.finalists > 0
+        && run.state().selection.is_none()
+        && !run.stopped_by_probe()
+        && human
+    {
         eprintln!(
             "evolve: choosing the best genome: the strongest candidates x {} fresh seeds x {} s",
             config.select.seeds, config.select.seconds

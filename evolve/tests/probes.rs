@@ -190,3 +190,36 @@ fn a_check_until_the_first_fall_has_the_whole_checks_verdict() {
         assert_eq!(a.mean_speed_mps.to_bits(), b.mean_speed_mps.to_bits());
     }
 }
+
+/// `evolve` itself: a run that ends at a probe says so, prints the probe's line, and does
+/// not claim a final choice it does not make.
+#[test]
+fn the_cli_reports_the_probe_that_ended_the_run_and_no_final_choice() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg_path = tmp.path().join("probe.toml");
+    std::fs::write(&cfg_path, config(0.01, true).to_toml()).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_evolve"))
+        .args(["--threads", "2", "--name", "r", "--config"])
+        .arg(&cfg_path)
+        .arg("--runs-dir")
+        .arg(tmp.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("probe of generation 1's best") && err.contains("PASSED"),
+        "{err}"
+    );
+    assert!(
+        err.contains("the run ends at its first probe that passed"),
+        "{err}"
+    );
+    assert!(!err.contains("choosing the best genome"), "{err}");
+    assert!(
+        err.contains("the first walker that passed a probe"),
+        "{err}"
+    );
+    let ck = checkpoint(&tmp.path().join("r"));
+    assert!(ck.selection.is_none() && ck.probe_passed.is_some());
+}
