@@ -460,12 +460,7 @@ fn real_main(args: &Args, mpi: Option<MpiSession>) -> Result<ExitCode> {
         );
     }
 
-    // A run that ended at a probe makes no final choice (`Run::select` does nothing).
-    if config.select.finalists > 0
-        && run.state().selection.is_none()
-        && !run.stopped_by_probe()
-        && human
-    {
+    if run.choice_due() && human {
         eprintln!(
             "evolve: choosing the best genome: the strongest candidates x {} fresh seeds x {} s",
             config.select.seeds, config.select.seconds

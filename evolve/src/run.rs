@@ -418,17 +418,28 @@ impl Run {
         Ok(self.state.probes.last())
     }
 
+    /// The run makes a final choice: `select.finalists` > 0, the search is done, and it did
+    /// not end at a probe (that run keeps the genome that passed it).
+    fn makes_a_choice(&self) -> bool {
+        self.config.select.finalists > 0 && self.is_done() && !self.stopped_by_probe()
+    }
+
+    /// [`Run::select`] has a choice to make that is not yet stored (after a resume of a
+    /// chosen run it has none): what `evolve` announces before calling it.
+    pub fn choice_due(&self) -> bool {
+        self.makes_a_choice() && self.state.selection.is_none()
+    }
+
     /// Makes the final choice (once the run is done; again after a resume it is the stored
     /// one): the hall, the recent generations' bests and CMA-ES's mean are re-evaluated on
     /// the same fresh seeds, and the best mean becomes `best.json` / `best.bin`. Writes
     /// `finalists.json` and the checkpoint. Does nothing with `select.finalists = 0`.
     pub fn select(&mut self, evaluator: &dyn Evaluator) -> Result<Option<&Selection>, RunError> {
         let cfg = self.config.select.clone();
-        // A run that ended at a probe keeps the genome that passed it.
-        if cfg.finalists == 0 || !self.is_done() || self.stopped_by_probe() {
+        if !self.makes_a_choice() {
             return Ok(None);
         }
-        if self.state.selection.is_none() {
+        if self.choice_due() {
             let generation = self.state.generation.saturating_sub(1);
             let extra = self
                 .state
