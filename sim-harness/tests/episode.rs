@@ -62,15 +62,11 @@ fn identical_bits_on_one_and_two_threads() {
     let cfg = short(NoiseLevel::Paper, 2.0);
     let jobs: Vec<(Genome, u64)> = (0..4).map(|i| (paper_initial(i), 100 + i)).collect();
     let eval = |threads: usize| -> Vec<Vec<u64>> {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| {
-                jobs.par_iter()
-                    .map(|(g, s)| run_episode(g, &cfg, *s).unwrap().deterministic_bits())
-                    .collect()
-            })
+        pool(threads).install(|| {
+            jobs.par_iter()
+                .map(|(g, s)| run_episode(g, &cfg, *s).unwrap().deterministic_bits())
+                .collect()
+        })
     };
     let one = eval(1);
     let two = eval(2);
