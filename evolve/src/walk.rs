@@ -225,6 +225,8 @@ pub(crate) mod tests {
             heading_rad: 0.0,
             gear_impacts: 0,
             progress_m: 1.0,
+            foot_slide_m: 0.0,
+            foot_twist_rad: 0.0,
         }
     }
 

@@ -128,6 +128,11 @@ pub trait Engine: Send + Sync {
     fn floor_contacts(&self) -> Vec<usize> {
         Vec::new()
     }
+    /// The normal force (N) the floor put on each link touching it over the last step, in
+    /// link order. An engine that does not report them gives none.
+    fn floor_loads(&self) -> Vec<(usize, f32)> {
+        Vec::new()
+    }
 }
 
 impl Engine for World {
@@ -199,6 +204,20 @@ impl Engine for World {
     }
     fn floor_contacts(&self) -> Vec<usize> {
         World::floor_contacts(self)
+    }
+    fn floor_loads(&self) -> Vec<(usize, f32)> {
+        World::floor_loads(self)
+    }
+}
+
+/// Adds a positive normal force `f` (N) on `link` to `loads` ([`Engine::floor_loads`]).
+pub(crate) fn add_load(loads: &mut Vec<(usize, f32)>, link: usize, f: f32) {
+    if f <= 0.0 {
+        return;
+    }
+    match loads.iter_mut().find(|(l, _)| *l == link) {
+        Some((_, sum)) => *sum += f,
+        None => loads.push((link, f)),
     }
 }
 

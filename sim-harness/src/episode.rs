@@ -291,6 +291,18 @@ pub struct Metrics {
     /// schedule it is `distance_m`. What a steering search scores.
     #[serde(default)]
     pub progress_m: f64,
+    /// How far the feet slid on the floor during the run, weighted by the share of the
+    /// robot's weight each carried (the sole centre's horizontal travel per physics step
+    /// times the foot's floor load over the weight, both feet summed), m. A gait that
+    /// walks on its feet slides little; one that skates or shuffles slides most of its
+    /// distance, and its walk is then the floor's friction model's. Not in
+    /// [`Metrics::deterministic_bits`] (reports written before it existed still compare).
+    #[serde(default)]
+    pub foot_slide_m: f64,
+    /// How far the feet twisted about the vertical on the floor, weighted as
+    /// [`Metrics::foot_slide_m`], rad.
+    #[serde(default)]
+    pub foot_twist_rad: f64,
 }
 
 impl Metrics {
@@ -707,6 +719,7 @@ impl Episode {
                 }
             }
             Phase::Run => {
+                self.odometry.track_slip(self.world.as_ref());
                 self.run_step += 1;
                 self.check_abort();
                 if self.phase == Phase::Run && self.run_step >= self.run_steps {
@@ -960,6 +973,21 @@ pub(crate) struct Odometry {
     /// The setpoint direction in force since then; `None` until the first call (no
     /// heading schedule: progress is the distance).
     along_rad: Option<f32>,
+    /// What the feet slid and twisted on the floor so far ([`Metrics::foot_slide_m`]).
+    slip: FootSlip,
+}
+
+/// The feet's slip on the floor, weighted by the load they carry: per physics step and foot,
+/// the sole centre's horizontal travel and the foot's change of yaw, times the smaller of the
+/// floor's normal force on the foot before and after the step over the robot's weight. A foot
+/// that carries the whole weight and slides 1 cm adds 1 cm; a foot in the air or brushing
+/// the floor adds (nearly) nothing. Rolling over an edge of the sole moves its centre little.
+#[derive(Clone, Debug, Default)]
+struct FootSlip {
+    /// Each foot's sole centre, yaw and floor load after the last tracked step.
+    last: Option<[([f32; 3], f32, f32); 2]>,
+    slide_m: f64,
+    twist_rad: f64,
 }
 
 impl Odometry {
@@ -979,7 +1007,40 @@ impl Odometry {
             progress_m: 0.0,
             last_centre: [0.0; 2],
             along_rad: None,
+            slip: FootSlip::default(),
         }
+    }
+
+    /// Each foot's sole centre, yaw and the floor's normal force on it, now.
+    fn foot_states(&self, world: &dyn Engine) -> [([f32; 3], f32, f32); 2] {
+        let loads = world.floor_loads();
+        let state = |i: usize| {
+            let load = loads
+                .iter()
+                .find(|(l, _)| *l == self.feet[i])
+                .map_or(0.0, |(_, f)| *f);
+            let yaw = heading_of(world.link_pose(self.feet[i]).1);
+            (world.link_point(self.feet[i], self.foot_sole[i]), yaw, load)
+        };
+        [state(0), state(1)]
+    }
+
+    /// Adds the last physics step's load-weighted slip of the feet ([`FootSlip`]); called
+    /// after every step of the run.
+    pub(crate) fn track_slip(&mut self, world: &dyn Engine) {
+        let now = self.foot_states(world);
+        if let Some(last) = self.slip.last {
+            // The nominal robot's weight (the model's mass, standard gravity): a normaliser.
+            let weight = RobotModel::bioloid().total_mass_kg() * 9.806_65;
+            for ((p0, y0, f0), (p1, y1, f1)) in last.iter().zip(&now) {
+                let share = f64::from(f0.min(*f1) / weight);
+                let slide = f64::from((p1[0] - p0[0]).hypot(p1[1] - p0[1]));
+                let twist = f64::from(controller::sensors::wrap_pi(y1 - y0).abs());
+                self.slip.slide_m += share * slide;
+                self.slip.twist_rad += share * twist;
+            }
+        }
+        self.slip.last = Some(now);
     }
 
     fn foot_positions(&self, world: &dyn Engine) -> [[f32; 3]; 2] {
@@ -996,6 +1057,10 @@ impl Odometry {
         self.progress_m = 0.0;
         self.last_centre = Self::centre(&self.start_feet);
         self.along_rad = None;
+        self.slip = FootSlip {
+            last: Some(self.foot_states(world)),
+            ..FootSlip::default()
+        };
     }
 
     fn centre(feet: &[[f32; 3]; 2]) -> [f64; 2] {
@@ -1104,6 +1169,8 @@ impl Odometry {
             heading_rad: heading,
             gear_impacts: world.engagements(),
             progress_m: progress,
+            foot_slide_m: self.slip.slide_m,
+            foot_twist_rad: self.slip.twist_rad,
         }
     }
 }

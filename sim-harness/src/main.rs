@@ -530,6 +530,11 @@ fn print_metrics(m: &Metrics) {
     println!("heading      {:+.2} deg", m.heading_rad.to_degrees());
     println!("energy       {:.1} J", m.energy_j);
     println!("mean torque  {:.3} N·m", m.mean_torque_nm);
+    println!(
+        "feet slip    {:.3} m, {:.1} deg (load-weighted slide and twist)",
+        m.foot_slide_m,
+        m.foot_twist_rad.to_degrees()
+    );
     println!("sim steps    {}", m.sim_steps);
     println!("wall         {:.3} s", m.wall_s);
 }

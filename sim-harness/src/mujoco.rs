@@ -674,6 +674,38 @@ impl Engine for MujocoWorld {
     fn engagements(&self) -> u64 {
         self.engagements
     }
+    fn floor_contacts(&self) -> Vec<usize> {
+        self.floor_loads().into_iter().map(|(l, _)| l).collect()
+    }
+    fn floor_loads(&self) -> Vec<(usize, f32)> {
+        // The floor is the world body's only geom (body 0); every other geom is a link's.
+        let m = self.data.model();
+        let bodies = m.geom_bodyid();
+        let link_of_geom = |g: i32| {
+            let b = *bodies.get(usize::try_from(g).ok()?)?;
+            let b = usize::try_from(b).ok()?;
+            (b != 0)
+                .then(|| self.link_bodies.iter().position(|lb| *lb == b))
+                .flatten()
+        };
+        let mut out: Vec<(usize, f32)> = Vec::new();
+        for (i, c) in self.data.contact().iter().enumerate() {
+            let is_floor = |g: i32| usize::try_from(g).ok().and_then(|g| bodies.get(g)) == Some(&0);
+            let link = match (is_floor(c.geom1), is_floor(c.geom2)) {
+                (true, false) => link_of_geom(c.geom2),
+                (false, true) => link_of_geom(c.geom1),
+                _ => None,
+            };
+            let Some(link) = link else { continue };
+            // The normal force is the first component in the contact frame.
+            let Ok(f) = self.data.try_contact_force(i) else {
+                continue;
+            };
+            crate::engine::add_load(&mut out, link, f[0] as f32);
+        }
+        out.sort_unstable_by_key(|(l, _)| *l);
+        out
+    }
     fn is_finite(&self) -> bool {
         // MuJoCo resets the state itself when the accelerations blow up, with a warning.
         let warned = self

@@ -337,6 +337,7 @@ impl SimPlant {
         // The player measures the gyro's bias itself, standing still, as on a robot.
         self.sensors.update(self.world.as_ref());
         if self.phase == ServePhase::Run {
+            self.odometry.track_slip(self.world.as_ref());
             self.run_step += 1;
             self.check_abort();
             if self.phase == ServePhase::Run && self.run_steps.is_some_and(|n| self.run_step >= n) {

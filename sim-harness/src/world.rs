@@ -787,9 +787,8 @@ impl World {
         self.rapier_s
     }
 
-    /// The links touching the floor after the last step (an active contact between one of
-    /// their colliders and the floor's), in link order; for the viewer's foot contacts.
-    pub fn floor_contacts(&self) -> Vec<usize> {
+    /// The contact pairs between the floor and a link, with the link's index.
+    fn floor_pairs(&self) -> impl Iterator<Item = (usize, &ContactPair)> {
         let link_of = |c: ColliderHandle| {
             let parent = self.colliders.get(c)?.parent()?;
             self.links.iter().position(|h| *h == parent)
@@ -800,18 +799,37 @@ impl World {
                 .get(c)
                 .is_some_and(|col| col.parent().is_none())
         };
-        let mut out: Vec<usize> = self
-            .narrow_phase
-            .contact_pairs()
-            .filter(|p| p.has_any_active_contact())
-            .filter_map(|p| match (is_floor(p.collider1), is_floor(p.collider2)) {
+        self.narrow_phase.contact_pairs().filter_map(move |p| {
+            let link = match (is_floor(p.collider1), is_floor(p.collider2)) {
                 (true, false) => link_of(p.collider2),
                 (false, true) => link_of(p.collider1),
                 _ => None,
-            })
+            };
+            link.map(|l| (l, p))
+        })
+    }
+
+    /// The links touching the floor after the last step (an active contact between one of
+    /// their colliders and the floor's), in link order; for the viewer's foot contacts.
+    pub fn floor_contacts(&self) -> Vec<usize> {
+        let mut out: Vec<usize> = self
+            .floor_pairs()
+            .filter(|(_, p)| p.has_any_active_contact())
+            .map(|(l, _)| l)
             .collect();
         out.sort_unstable();
         out.dedup();
+        out
+    }
+
+    /// The normal force (N) the floor put on each link touching it over the last step, in
+    /// link order: the contacts' normal impulses over the step, divided by the step.
+    pub fn floor_loads(&self) -> Vec<(usize, f32)> {
+        let mut out = Vec::new();
+        for (link, p) in self.floor_pairs() {
+            crate::engine::add_load(&mut out, link, p.total_impulse_magnitude() / self.params.dt);
+        }
+        out.sort_unstable_by_key(|(l, _)| *l);
         out
     }
 
