@@ -301,6 +301,12 @@ pub struct FitnessConfig {
     /// Runs made before 2026-12-22 (evening) used 1; set 1 to resume or repeat one of
     /// them. The search, the final choice, the validation and the matrix all use it.
     pub pgs_iterations: usize,
+    /// Rapier solves the contacts' friction in its position-correction pass too
+    /// (`sim_harness::SimConfig::friction_in_bias_pass`, default true: without it a loaded
+    /// foot creeps along the floor by an amount set by the step). Runs made before
+    /// 2026-12-24 had it off; set false to resume or repeat one of them. The search, the
+    /// final choice, the validation and the matrix all use it.
+    pub friction_in_bias_pass: bool,
 }
 
 /// `[select]`
@@ -473,6 +479,8 @@ pub struct Robot {
     pub engine: sim_harness::EngineKind,
     /// Rapier's contact-solver iterations (`fitness.pgs_iterations`).
     pub pgs_iterations: usize,
+    /// Rapier's friction in its position-correction pass (`fitness.friction_in_bias_pass`).
+    pub friction_in_bias_pass: bool,
 }
 
 impl Default for Robot {
@@ -485,6 +493,7 @@ impl Default for Robot {
             servo: sim_harness::ServoModel::Ax12,
             engine: sim_harness::EngineKind::Rapier,
             pgs_iterations: sim_harness::world::DEFAULT_PGS_ITERATIONS,
+            friction_in_bias_pass: sim_harness::SimConfig::default().friction_in_bias_pass,
         }
     }
 }
@@ -499,6 +508,7 @@ impl FitnessConfig {
             servo: self.servo,
             engine: self.engine,
             pgs_iterations: self.pgs_iterations,
+            friction_in_bias_pass: self.friction_in_bias_pass,
         }
     }
 
@@ -549,6 +559,7 @@ impl Default for FitnessConfig {
             servo: sim_harness::ServoModel::Ax12,
             engine: sim_harness::EngineKind::Rapier,
             pgs_iterations: Robot::default().pgs_iterations,
+            friction_in_bias_pass: Robot::default().friction_in_bias_pass,
         }
     }
 }
@@ -1109,6 +1120,9 @@ engine = "rapier"            # physics engine of the search and the final choice
                              # and the transfer matrix run in rapier either way
 pgs_iterations = 8           # rapier's contact-solver iterations a step (1..64); runs made
                              # before 2026-12-22 used 1 (set 1 to resume or repeat them)
+friction_in_bias_pass = true # rapier solves friction in its position correction too (without
+                             # it a loaded foot creeps by the step); runs made before
+                             # 2026-12-24 had false (set false to resume or repeat them)
 
 [select]
 finalists = 8                # at the end, the run's 8 best distinct genomes, the best of each of
@@ -1412,6 +1426,8 @@ mod tests {
         d.run.generations = 540;
         d.fitness.quiet_generations = 400;
         d.fitness.noisy_episode_s = 50.0;
+        // Made before 2026-12-24, pinned (sim-harness's SimConfig::friction_in_bias_pass).
+        d.fitness.friction_in_bias_pass = false;
         assert_eq!(c, d);
         // fast-walker-5.toml: the same with run seed 5 and 1.5 times the pushes, and the
         // contact solver it was run with (one iteration, the default before 2026-12-22).
@@ -1424,6 +1440,7 @@ mod tests {
         // The default is fast-walker-5's recipe at the converged contact solver, with the
         // fall guard and the transfer matrix as the validation.
         d.fitness.pgs_iterations = Config::default().fitness.pgs_iterations;
+        d.fitness.friction_in_bias_pass = true;
         d.cmaes.fall_restart_generations = 20;
         d.validate.transfer_seeds = 20;
         assert_eq!(Config::default(), d);

@@ -14,6 +14,7 @@ pub fn episode_config(noise: NoiseLevel, robot: Robot, duration_s: f64) -> Episo
     cfg.sim.servo = robot.servo;
     cfg.sim.engine = robot.engine;
     cfg.sim.pgs_iterations = robot.pgs_iterations;
+    cfg.sim.friction_in_bias_pass = robot.friction_in_bias_pass;
     cfg.duration_s = duration_s;
     cfg
 }
@@ -346,6 +347,17 @@ pub(crate) mod tests {
                 .sim
                 .pgs_iterations,
             1
+        );
+        // fitness.friction_in_bias_pass reaches the episode.
+        let off = Robot {
+            friction_in_bias_pass: false,
+            ..Robot::default()
+        };
+        assert!(Robot::default().friction_in_bias_pass);
+        assert!(
+            !job_config(&job, NoiseLevel::Paper, off, 1.0)
+                .sim
+                .friction_in_bias_pass
         );
         // fitness.servo reaches the episode.
         let ideal = Robot {

@@ -251,9 +251,15 @@ fn the_final_choice_is_made_on_fresh_seeds_and_becomes_best_json() {
     assert!(s.finalists.len() >= 4 && s.finalists.len() <= 7, "{s:#?}");
     assert!(s.finalists.iter().any(|f| f.source == "cmaes mean"));
     assert_eq!(s.seeds, evolve::select::selection_seeds(config.run.seed, 2));
+    // Fewer falls win, then the mean fitness (`select.falls_only`, on by default).
+    let w = s.winner();
     for f in &s.finalists {
         assert_eq!(f.outcomes.len(), 2);
-        assert!(f.mean_fitness <= s.winner().mean_fitness);
+        assert!(f.falls >= w.falls, "{s:#?}");
+        assert!(
+            f.falls > w.falls || f.mean_fitness <= w.mean_fitness,
+            "{s:#?}"
+        );
     }
     // best.json / best.bin are the winner, not the luckiest evaluation of the run.
     let winner = evolve::run::genome_of(&s.winner().genes).unwrap();
@@ -641,9 +647,11 @@ fn default_config_is_printed_and_parses() {
 
 #[test]
 fn the_committed_walkers_came_from_the_default_configuration_of_their_day() {
-    // README: examples/walker.json is what the default run makes today; walker.toml is
-    // that run directory's config.toml, byte for byte: every section and key is there, so
-    // a key added to the defaults later makes this fail until the walker is evolved again.
+    // README: examples/walker.json is what the default run made until 2026-12-24, when
+    // rapier's friction in its position correction (`fitness.friction_in_bias_pass`)
+    // became the default; walker.toml is that run directory's config.toml, byte for byte
+    // with that key pinned to the value the run had: every section and key is there, so a
+    // key added to the defaults later makes this fail until the walker is evolved again.
     // The one exception is `[probe]` (added 2026-12-23, after both runs): off by default,
     // it does not touch the search (tests/probes.rs; the default run with probes on made
     // walker-log.csv's 400 noise-free generations row for row, docs/experiments.md), so
@@ -656,15 +664,20 @@ fn the_committed_walkers_came_from_the_default_configuration_of_their_day() {
     };
     assert_eq!(Config::default().probe.every, 0, "probes are on by default");
     let text = include_str!("../examples/walker.toml");
-    assert_eq!(text, without_probes(&Config::default()));
+    let mut then = Config::default();
+    assert!(then.fitness.friction_in_bias_pass);
+    then.fitness.friction_in_bias_pass = false;
+    assert_eq!(text, without_probes(&then));
     let g = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
     assert_eq!(g.layout_id(), controller::BIOLOID_19.fingerprint());
     // examples/walker-paper.json is what the default run made until 2026-12-22: the
     // paper's set-up (examples/paper.toml) with rapier's contact solver at one iteration
-    // (`fitness.pgs_iterations`), as walker-paper.toml says.
+    // (`fitness.pgs_iterations`) and without friction in its position correction, as
+    // walker-paper.toml says.
     let text = include_str!("../examples/walker-paper.toml");
     let mut then = Config::paper();
     then.fitness.pgs_iterations = 1;
+    then.fitness.friction_in_bias_pass = false;
     assert_eq!(text, without_probes(&then));
     assert_eq!(Config::from_toml(text).unwrap(), then);
     let g = controller::Genome::from_json(include_str!("../examples/walker-paper.json")).unwrap();
@@ -1076,6 +1089,43 @@ fn the_committed_walkers_and_their_matrices_belong_together() {
         let again = sim_harness::run_matrix(
             &g,
             &sim_harness::transfer::nominal_config(m.seconds),
+            std::slice::from_ref(&nominal.condition),
+            &m.seeds[..1],
+            &sim_harness::AbortThresholds::default(),
+            || (),
+        )
+        .unwrap();
+        assert_eq!(
+            again.rows[0].episodes[0].metrics.deterministic_bits(),
+            nominal.episodes[0].metrics.deterministic_bits()
+        );
+    }
+}
+
+#[test]
+fn the_matrices_before_rapiers_friction_fix_are_reproduced_without_it() {
+    // docs/experiments.md 2026-12-24: the committed walkers' matrices as they were before
+    // rapier's friction in its position correction became the default, kept in
+    // docs/transfer/runs; `friction_in_bias_pass = false` gives their figures again.
+    for (genome, matrix) in [
+        (
+            include_str!("../examples/walker.json"),
+            include_str!("../../docs/transfer/runs/walker-no-bias-friction-transfer.json"),
+        ),
+        (
+            include_str!("../examples/walker-feedback.json"),
+            include_str!("../../docs/transfer/runs/walker-feedback-no-bias-friction-transfer.json"),
+        ),
+    ] {
+        let g = controller::Genome::from_json(genome).unwrap();
+        let m: sim_harness::TransferMatrix = serde_json::from_str(matrix).unwrap();
+        assert_eq!(m.genome_sha256, g.sha256_hex());
+        let nominal = &m.rows[0];
+        let mut before = sim_harness::transfer::nominal_config(m.seconds);
+        before.sim.friction_in_bias_pass = false;
+        let again = sim_harness::run_matrix(
+            &g,
+            &before,
             std::slice::from_ref(&nominal.condition),
             &m.seeds[..1],
             &sim_harness::AbortThresholds::default(),

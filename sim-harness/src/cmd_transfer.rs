@@ -46,6 +46,10 @@ pub(crate) struct TransferArgs {
     /// reproduces matrices measured before 2026-12-22; MuJoCo rows ignore it).
     #[arg(long, value_name = "N", default_value_t = sim_harness::world::DEFAULT_PGS_ITERATIONS)]
     pgs_iterations: usize,
+    /// Rapier solves friction in its position-correction pass too, every row (false
+    /// reproduces matrices measured before 2026-12-24; MuJoCo rows ignore it).
+    #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set)]
+    friction_in_bias_pass: bool,
     /// Print the whole matrix (every episode's metrics) as one JSON object instead of the
     /// Markdown table.
     #[arg(long)]
@@ -78,6 +82,7 @@ pub(crate) fn cmd_transfer(a: TransferArgs) -> Result<ExitCode> {
     nominal.sim.compliance_slope = a.compliance_slope;
     nominal.sim.servo = a.servo.into();
     nominal.sim.pgs_iterations = a.pgs_iterations;
+    nominal.sim.friction_in_bias_pass = a.friction_in_bias_pass;
     nominal.noise = nominal.noise.with_push_scale(a.push_scale);
     check_conditions(&conditions, &nominal, &genome)?;
     let seeds = a.seeds.seeds()?;

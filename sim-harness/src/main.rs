@@ -192,6 +192,11 @@ struct SimArgs {
     /// step size"). 1 reproduces figures measured before 2026-12-22.
     #[arg(long, value_name = "N", default_value_t = sim_harness::world::DEFAULT_PGS_ITERATIONS)]
     pgs_iterations: usize,
+    /// Rapier solves friction in its position-correction pass too (true; false lets a
+    /// loaded foot creep along the floor by an amount set by the step, and reproduces
+    /// figures measured before 2026-12-24: README, "Speed and step size").
+    #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set)]
+    friction_in_bias_pass: bool,
     /// Servo supply voltage, V (the datasheet figures are at 12 V).
     #[arg(long, value_name = "V", default_value_t = 12.0)]
     voltage: f32,
@@ -268,6 +273,7 @@ impl SimArgs {
         c.sim.backlash_rad = self.backlash_deg.to_radians();
         c.sim.dt_s = self.dt_ms / 1000.0;
         c.sim.pgs_iterations = self.pgs_iterations;
+        c.sim.friction_in_bias_pass = self.friction_in_bias_pass;
         c.sim.supply_v = self.voltage;
         c.sim.floor_friction = self.friction;
         c.sim.implicit_compliance = self.implicit_compliance;

@@ -60,6 +60,18 @@ pub struct SimConfig {
     /// contacts are not converged at 1/120 s and the gait depends on the step; see
     /// [`DEFAULT_PGS_ITERATIONS`]. MuJoCo ignores it (its Newton solver converges).
     pub pgs_iterations: usize,
+    /// Rapier solves the contacts' friction in its position-correction (biased) pass too,
+    /// not only in the relax pass (`IntegrationParameters::friction_in_bias_pass`; rapier's
+    /// default is off). Off, the biased pass that pushes a penetrating foot out moves it
+    /// along the floor with nothing to hold it: a foot carrying the robot's whole weight
+    /// creeps at 20–60 mm/s, by an amount proportional to the substep and the same at a
+    /// friction of 0.5 and of 2, so a gait could walk by a numerical slide. On, the
+    /// load-weighted slip ([`crate::Metrics::foot_slide_m`]) is the same within 0.15–0.23 m
+    /// per 12 s of `fast-walker-5.json` at every step, substep and iteration count tried,
+    /// and close to MuJoCo's (0.16 m); off it was 0.81 m at 1/120 s and 0.26 m at four
+    /// substeps (docs/experiments.md, 2026-12-24). Default on; runs made before 2026-12-24
+    /// had it off. MuJoCo ignores it.
+    pub friction_in_bias_pass: bool,
     /// Floor friction coefficient (combined with the feet's by rapier's average rule; the
     /// feet use the same value).
     pub floor_friction: f32,
@@ -125,6 +137,7 @@ impl Default for SimConfig {
             dt_s: DEFAULT_DT_S,
             substeps: 1,
             pgs_iterations: DEFAULT_PGS_ITERATIONS,
+            friction_in_bias_pass: true,
             floor_friction: 0.8,
             supply_v: 12.0,
             backlash_rad: DEFAULT_BACKLASH_DEG.to_radians(),
@@ -472,6 +485,7 @@ impl World {
             dt: cfg.dt_s,
             num_solver_iterations: cfg.substeps,
             num_internal_pgs_iterations: cfg.pgs_iterations,
+            friction_in_bias_pass: cfg.friction_in_bias_pass,
             // The robot is 0.4 m tall: rapier's default length unit (1 m) would allow 5 mm
             // of contact error (rapier-prototype.md, "API pitfalls").
             length_unit: 0.1,

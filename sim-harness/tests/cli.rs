@@ -259,7 +259,8 @@ fn compliance_slope_sets_the_servos_and_serve_leaves_it_to_the_bus() {
 
 /// `--pgs-iterations` reaches rapier's contact solver: the gait bred in MuJoCo walks the
 /// first 10 s at the default (8) and tips over at 6.95 s with rapier's own default of one
-/// iteration (`docs/experiments.md`, 2026-12-22 (evening)). 0 and 65 are refused.
+/// iteration (`docs/experiments.md`, 2026-12-22 (evening)), both measured without friction
+/// in the position correction, as then. 0 and 65 are refused.
 #[test]
 fn pgs_iterations_reach_the_contact_solver_and_bad_counts_are_refused() {
     let gait = concat!(
@@ -286,8 +287,9 @@ fn pgs_iterations_reach_the_contact_solver_and_bad_counts_are_refused() {
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         v["aborted"].clone()
     };
-    assert!(run(&[]).is_null());
-    assert!(run(&["--pgs-iterations", "1"]).is_string());
+    let before = ["--friction-in-bias-pass", "false"];
+    assert!(run(&before).is_null());
+    assert!(run(&[&before[..], &["--pgs-iterations", "1"]].concat()).is_string());
     for bad in ["0", "65"] {
         let out = bin()
             .args([
@@ -307,6 +309,46 @@ fn pgs_iterations_reach_the_contact_solver_and_bad_counts_are_refused() {
             "{bad}: {err}"
         );
     }
+}
+
+/// `--friction-in-bias-pass` reaches rapier's solver: without it the feet of the committed
+/// fast walker slide more than twice as far in 10 s (`docs/experiments.md`, 2026-12-24),
+/// and a value that is not a boolean is refused.
+#[test]
+fn friction_in_the_position_correction_reaches_rapier_and_bad_values_are_refused() {
+    let gait = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../evolve/examples/fast-walker-5.json"
+    );
+    let slide = |value: &str| {
+        let out = succeed(bin().args([
+            "run",
+            "--genome",
+            gait,
+            "--seconds",
+            "10",
+            "--friction-in-bias-pass",
+            value,
+            "--json",
+        ]));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        v["foot_slide_m"].as_f64().unwrap()
+    };
+    let (on, off) = (slide("true"), slide("false"));
+    assert!(on > 0.0 && off > 2.0 * on, "with {on} m, without {off} m");
+    let out = bin()
+        .args([
+            "run",
+            "--standing",
+            "--seconds",
+            "1",
+            "--friction-in-bias-pass",
+            "maybe",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("friction-in-bias-pass"));
 }
 
 #[test]

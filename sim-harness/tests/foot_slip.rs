@@ -118,3 +118,38 @@ fn a_walk_is_carried_by_its_weight_on_average_and_its_feet_slide() {
         );
     }
 }
+
+/// The load-weighted slide of `fast-walker-5.json`'s feet over 10 s without noise (seed 7)
+/// in rapier at a physics step of `dt_s`.
+fn rapier_slide(friction_in_bias_pass: bool, dt_s: f32) -> f64 {
+    let genome = Genome::from_json(include_str!("../../evolve/examples/fast-walker-5.json"))
+        .expect("the committed walker parses");
+    let mut cfg = EpisodeConfig {
+        duration_s: 10.0,
+        ..EpisodeConfig::default()
+    };
+    cfg.sim.dt_s = dt_s;
+    cfg.sim.friction_in_bias_pass = friction_in_bias_pass;
+    let m = Episode::new(&genome, &cfg, 7).unwrap().run_to_end();
+    assert!(m.aborted.is_none(), "{m:?}");
+    m.foot_slide_m
+}
+
+/// `SimConfig::friction_in_bias_pass`: without friction in rapier's position correction a
+/// loaded foot creeps by an amount set by the step (over 12 s 0.81 m at 1/120 s against
+/// 0.33 m at 1/480 s, docs/experiments.md 2026-12-24); with it the slide is the same at
+/// both steps.
+#[test]
+fn with_friction_in_the_position_correction_the_feet_slide_the_same_at_any_step() {
+    let step = sim_harness::world::DEFAULT_DT_S;
+    let on = [rapier_slide(true, step), rapier_slide(true, step / 4.0)];
+    assert!(
+        (on[0] / on[1] - 1.0).abs() < 0.35,
+        "with friction in the bias pass: {on:?} m at 1/120 and 1/480 s"
+    );
+    let off = [rapier_slide(false, step), rapier_slide(false, step / 4.0)];
+    assert!(
+        off[0] > 2.0 * off[1] && off[0] > 2.0 * on[0],
+        "without: {off:?} m at 1/120 and 1/480 s (with: {on:?})"
+    );
+}
