@@ -1084,22 +1084,31 @@ fn the_committed_walkers_and_their_matrices_belong_together() {
         let m: sim_harness::TransferMatrix = serde_json::from_str(matrix).unwrap();
         assert_eq!(m.genome_sha256, g.sha256_hex());
         assert_eq!(m.seeds, (7000..7020).collect::<Vec<u64>>());
-        // The nominal row's first episode, run again: the same metrics bit for bit.
-        let nominal = &m.rows[0];
-        let again = sim_harness::run_matrix(
-            &g,
-            &sim_harness::transfer::nominal_config(m.seconds),
-            std::slice::from_ref(&nominal.condition),
-            &m.seeds[..1],
-            &sim_harness::AbortThresholds::default(),
-            || (),
-        )
-        .unwrap();
-        assert_eq!(
-            again.rows[0].episodes[0].metrics.deterministic_bits(),
-            nominal.episodes[0].metrics.deterministic_bits()
-        );
+        nominal_row_reproduced(&g, &m, &sim_harness::transfer::nominal_config(m.seconds));
     }
+}
+
+/// The nominal row's first episode of matrix `m`, run again for `g` from `nominal`: the
+/// same metrics bit for bit.
+fn nominal_row_reproduced(
+    g: &controller::Genome,
+    m: &sim_harness::TransferMatrix,
+    nominal_cfg: &sim_harness::EpisodeConfig,
+) {
+    let nominal = &m.rows[0];
+    let again = sim_harness::run_matrix(
+        g,
+        nominal_cfg,
+        std::slice::from_ref(&nominal.condition),
+        &m.seeds[..1],
+        &sim_harness::AbortThresholds::default(),
+        || (),
+    )
+    .unwrap();
+    assert_eq!(
+        again.rows[0].episodes[0].metrics.deterministic_bits(),
+        nominal.episodes[0].metrics.deterministic_bits()
+    );
 }
 
 #[test]
@@ -1120,21 +1129,8 @@ fn the_matrices_before_rapiers_friction_fix_are_reproduced_without_it() {
         let g = controller::Genome::from_json(genome).unwrap();
         let m: sim_harness::TransferMatrix = serde_json::from_str(matrix).unwrap();
         assert_eq!(m.genome_sha256, g.sha256_hex());
-        let nominal = &m.rows[0];
         let mut before = sim_harness::transfer::nominal_config(m.seconds);
         before.sim.friction_in_bias_pass = false;
-        let again = sim_harness::run_matrix(
-            &g,
-            &before,
-            std::slice::from_ref(&nominal.condition),
-            &m.seeds[..1],
-            &sim_harness::AbortThresholds::default(),
-            || (),
-        )
-        .unwrap();
-        assert_eq!(
-            again.rows[0].episodes[0].metrics.deterministic_bits(),
-            nominal.episodes[0].metrics.deterministic_bits()
-        );
+        nominal_row_reproduced(&g, &m, &before);
     }
 }
