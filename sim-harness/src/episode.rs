@@ -1014,13 +1014,14 @@ impl Odometry {
     /// Each foot's sole centre, yaw and the floor's normal force on it, now.
     fn foot_states(&self, world: &dyn Engine) -> [([f32; 3], f32, f32); 2] {
         let loads = world.floor_loads();
+        let soles = self.foot_positions(world);
         let state = |i: usize| {
             let load = loads
                 .iter()
                 .find(|(l, _)| *l == self.feet[i])
                 .map_or(0.0, |(_, f)| *f);
             let yaw = heading_of(world.link_pose(self.feet[i]).1);
-            (world.link_point(self.feet[i], self.foot_sole[i]), yaw, load)
+            (soles[i], yaw, load)
         };
         [state(0), state(1)]
     }

@@ -679,21 +679,13 @@ impl Engine for MujocoWorld {
     }
     fn floor_loads(&self) -> Vec<(usize, f32)> {
         // The floor is the world body's only geom (body 0); every other geom is a link's.
-        let m = self.data.model();
-        let bodies = m.geom_bodyid();
-        let link_of_geom = |g: i32| {
-            let b = *bodies.get(usize::try_from(g).ok()?)?;
-            let b = usize::try_from(b).ok()?;
-            (b != 0)
-                .then(|| self.link_bodies.iter().position(|lb| *lb == b))
-                .flatten()
-        };
+        let bodies = self.data.model().geom_bodyid();
+        let body_of = |g: i32| usize::try_from(*bodies.get(usize::try_from(g).ok()?)?).ok();
+        let link_of = |b: usize| self.link_bodies.iter().position(|lb| *lb == b);
         let mut out: Vec<(usize, f32)> = Vec::new();
         for (i, c) in self.data.contact().iter().enumerate() {
-            let is_floor = |g: i32| usize::try_from(g).ok().and_then(|g| bodies.get(g)) == Some(&0);
-            let link = match (is_floor(c.geom1), is_floor(c.geom2)) {
-                (true, false) => link_of_geom(c.geom2),
-                (false, true) => link_of_geom(c.geom1),
+            let link = match (body_of(c.geom1), body_of(c.geom2)) {
+                (Some(0), Some(b)) | (Some(b), Some(0)) if b != 0 => link_of(b),
                 _ => None,
             };
             let Some(link) = link else { continue };
