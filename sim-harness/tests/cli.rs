@@ -17,6 +17,27 @@ fn succeed(cmd: &mut Command) -> std::process::Output {
     out
 }
 
+/// `sim-harness run --genome G --seconds S EXTRA --json`, its metrics.
+fn run_json(genome: &str, seconds: &str, extra: &[&str]) -> serde_json::Value {
+    let out = succeed(
+        bin()
+            .args(["run", "--genome", genome, "--seconds", seconds])
+            .args(extra)
+            .arg("--json"),
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// The path's limits off, so that only a fall ends a `run`.
+const NO_PATH_LIMITS: [&str; 4] = ["--max-lateral-m", "inf", "--max-heading-deg", "inf"];
+
+/// Runs `sim-harness ARGS`, which must be a usage error (exit code 2); its stderr.
+fn usage_error(args: &[&str]) -> String {
+    let out = bin().args(args).output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "{args:?}");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
 fn tmp(name: &str) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("sim-harness-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -216,22 +237,12 @@ fn compliance_slope_sets_the_servos_and_serve_leaves_it_to_the_bus() {
         "/../evolve/examples/walker-paper.json"
     );
     let run = |slope: &str| {
-        let out = succeed(bin().args([
-            "run",
-            "--genome",
+        run_json(
             walker,
-            "--seconds",
             "20",
-            "--max-lateral-m",
-            "inf",
-            "--max-heading-deg",
-            "inf",
-            "--compliance-slope",
-            slope,
-            "--json",
-        ]));
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        v["aborted"].clone()
+            &[&NO_PATH_LIMITS[..], &["--compliance-slope", slope]].concat(),
+        )["aborted"]
+            .clone()
     };
     assert!(run("32").is_null());
     assert_eq!(run("64"), "torso_tilt");
@@ -245,16 +256,8 @@ fn compliance_slope_sets_the_servos_and_serve_leaves_it_to_the_bus() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("play --compliance-slope 16"), "{err}");
     assert!(!link.exists());
-    let out = bin()
-        .args(["run", "--standing", "--compliance-slope", "300"])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&out.stderr).contains("--compliance-slope"),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let err = usage_error(&["run", "--standing", "--compliance-slope", "300"]);
+    assert!(err.contains("--compliance-slope"), "{err}");
 }
 
 /// `--pgs-iterations` reaches rapier's contact solver: the gait bred in MuJoCo walks the
@@ -268,42 +271,20 @@ fn pgs_iterations_reach_the_contact_solver_and_bad_counts_are_refused() {
         "/../docs/transfer/runs/fw5-mj-best.json"
     );
     let run = |extra: &[&str]| {
-        let out = succeed(
-            bin()
-                .args([
-                    "run",
-                    "--genome",
-                    gait,
-                    "--seconds",
-                    "10",
-                    "--max-lateral-m",
-                    "inf",
-                    "--max-heading-deg",
-                    "inf",
-                    "--json",
-                ])
-                .args(extra),
-        );
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        v["aborted"].clone()
+        run_json(gait, "10", &[&NO_PATH_LIMITS[..], extra].concat())["aborted"].clone()
     };
     let before = ["--friction-in-bias-pass", "false"];
     assert!(run(&before).is_null());
     assert!(run(&[&before[..], &["--pgs-iterations", "1"]].concat()).is_string());
     for bad in ["0", "65"] {
-        let out = bin()
-            .args([
-                "run",
-                "--standing",
-                "--seconds",
-                "1",
-                "--pgs-iterations",
-                bad,
-            ])
-            .output()
-            .unwrap();
-        assert_eq!(out.status.code(), Some(2), "{bad}");
-        let err = String::from_utf8_lossy(&out.stderr);
+        let err = usage_error(&[
+            "run",
+            "--standing",
+            "--seconds",
+            "1",
+            "--pgs-iterations",
+            bad,
+        ]);
         assert!(
             err.contains("PGS iterations must be 1..=64"),
             "{bad}: {err}"
@@ -321,34 +302,21 @@ fn friction_in_the_position_correction_reaches_rapier_and_bad_values_are_refused
         "/../evolve/examples/fast-walker-5.json"
     );
     let slide = |value: &str| {
-        let out = succeed(bin().args([
-            "run",
-            "--genome",
-            gait,
-            "--seconds",
-            "10",
-            "--friction-in-bias-pass",
-            value,
-            "--json",
-        ]));
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        v["foot_slide_m"].as_f64().unwrap()
+        run_json(gait, "10", &["--friction-in-bias-pass", value])["foot_slide_m"]
+            .as_f64()
+            .unwrap()
     };
     let (on, off) = (slide("true"), slide("false"));
     assert!(on > 0.0 && off > 2.0 * on, "with {on} m, without {off} m");
-    let out = bin()
-        .args([
-            "run",
-            "--standing",
-            "--seconds",
-            "1",
-            "--friction-in-bias-pass",
-            "maybe",
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("friction-in-bias-pass"));
+    let err = usage_error(&[
+        "run",
+        "--standing",
+        "--seconds",
+        "1",
+        "--friction-in-bias-pass",
+        "maybe",
+    ]);
+    assert!(err.contains("friction-in-bias-pass"), "{err}");
 }
 
 #[test]
