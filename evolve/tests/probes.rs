@@ -8,10 +8,13 @@ use evolve::evaluator::{LocalEvaluator, Problem};
 use evolve::run::{Checkpoint, Run};
 
 /// The smoke-test run (4 generations of 4 genomes, episodes of 0.5–1 s), started close
-/// around the committed walker so that its genomes walk, with probes of 2 seeds × 3 s
-/// after every second generation.
+/// around `fast-walker-5.json` so that its genomes walk forward from their first second
+/// (a probe is due only when the generation's best moved forward in the search), with
+/// probes of 2 seeds × 3 s after every second generation. Not `walker.json`: the default
+/// run's gait changes when the default does, and today's steps back in its first second.
 fn config(min_speed_mps: f64, stop: bool) -> Config {
-    let walker = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+    let walker =
+        controller::Genome::from_json(include_str!("../examples/fast-walker-5.json")).unwrap();
     let mut c = Config::smoke_test(StrategyKind::Cmaes);
     c.search.start = Some(walker.genes().iter().map(|v| f64::from(*v)).collect());
     c.cmaes.sigma0 = 0.005;
@@ -151,7 +154,8 @@ fn a_probe_that_a_kill_cut_off_is_made_after_the_resume() {
 fn a_check_until_the_first_fall_has_the_whole_checks_verdict() {
     use evolve::config::{Robot, ValidateConfig};
     use evolve::validate::{check, probe_seeds};
-    let walker = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+    let walker =
+        controller::Genome::from_json(include_str!("../examples/fast-walker-5.json")).unwrap();
     // The walker's oscillator with every neuron weight at 1: the joints swing far past
     // the gait's range and the robot throws itself over.
     let mut genes = *walker.genes();

@@ -647,15 +647,19 @@ fn default_config_is_printed_and_parses() {
 
 #[test]
 fn the_committed_walkers_came_from_the_default_configuration_of_their_day() {
-    // README: examples/walker.json is what the default run made until 2026-12-24, when
-    // rapier's friction in its position correction (`fitness.friction_in_bias_pass`)
-    // became the default; walker.toml is that run directory's config.toml, byte for byte
-    // with that key pinned to the value the run had: every section and key is there, so a
-    // key added to the defaults later makes this fail until the walker is evolved again.
-    // The one exception is `[probe]` (added 2026-12-23, after both runs): off by default,
-    // it does not touch the search (tests/probes.rs; the default run with probes on made
-    // walker-log.csv's 400 noise-free generations row for row, docs/experiments.md), so
-    // the records stay as their runs wrote them and the table is left out here.
+    // README: examples/walker.json is what the default run makes; walker.toml is that run
+    // directory's config.toml, byte for byte: every section and key is there, so a key
+    // added to the defaults later makes this fail until the walker is evolved again.
+    assert_eq!(
+        include_str!("../examples/walker.toml"),
+        Config::default().to_toml()
+    );
+    let g = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+    assert_eq!(g.layout_id(), controller::BIOLOID_19.fingerprint());
+    // The runs before `[probe]` (added 2026-12-23) wrote no such table. Off by default, it
+    // does not touch the search (tests/probes.rs; the default run with probes on made the
+    // old walker's 400 noise-free generations row for row, docs/experiments.md), so those
+    // records stay as their runs wrote them and the table is left out for them.
     let without_probes = |c: &Config| {
         let text = c.to_toml();
         let start = text.find("[probe]\n").unwrap();
@@ -663,12 +667,18 @@ fn the_committed_walkers_came_from_the_default_configuration_of_their_day() {
         format!("{}{}", &text[..start], &text[end..])
     };
     assert_eq!(Config::default().probe.every, 0, "probes are on by default");
-    let text = include_str!("../examples/walker.toml");
+    // docs/transfer/runs/walker-2026-12-23.json is what the default run made until
+    // 2026-12-24, when rapier's friction in its position correction
+    // (`fitness.friction_in_bias_pass`) became the default; its configuration pins it off.
+    let text = include_str!("../../docs/transfer/runs/walker-2026-12-23.toml");
     let mut then = Config::default();
     assert!(then.fitness.friction_in_bias_pass);
     then.fitness.friction_in_bias_pass = false;
     assert_eq!(text, without_probes(&then));
-    let g = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
+    let g = controller::Genome::from_json(include_str!(
+        "../../docs/transfer/runs/walker-2026-12-23.json"
+    ))
+    .unwrap();
     assert_eq!(g.layout_id(), controller::BIOLOID_19.fingerprint());
     // examples/walker-paper.json is what the default run made until 2026-12-22: the
     // paper's set-up (examples/paper.toml) with rapier's contact solver at one iteration
@@ -707,12 +717,18 @@ fn the_committed_fast_walker_and_its_validation_belong_together() {
 }
 
 /// The committed walkers with their configuration, genome and validation report.
-const COMMITTED: [(&str, &str, &str, &str); 3] = [
+const COMMITTED: [(&str, &str, &str, &str); 4] = [
     (
         "walker",
         include_str!("../examples/walker.toml"),
         include_str!("../examples/walker.json"),
         include_str!("../examples/walker-validation.json"),
+    ),
+    (
+        "walker-2026-12-23",
+        include_str!("../../docs/transfer/runs/walker-2026-12-23.toml"),
+        include_str!("../../docs/transfer/runs/walker-2026-12-23.json"),
+        include_str!("../../docs/transfer/runs/walker-2026-12-23-validation.json"),
     ),
     (
         "walker-paper",
@@ -733,7 +749,9 @@ fn the_committed_validation_reports_carry_their_genomes_hash() {
     // The hashes computed apart from this code: SHA-256 of the SO2G bytes of each genome
     // (an independent encoder of the file format, checked against evolve's best.bin).
     let independent = [
-        // walker.json: `sha256sum best.bin` of the run that made it.
+        // walker.json and walker-2026-12-23.json: `sha256sum best.bin` of the runs that
+        // made them.
+        "f9aada7a3f0bf3a80b3a49f91e854370af316dff0a8ef156c500fdd72510795b",
         "3c07f169a3818e606aed99580cbb68046ffa1a62896c221e474603e80ba78a44",
         "c5f0a261b8cd6126bf2d931658e0b9e6c4638a40e3d8be340e101e878e7169ed",
         "2874832fb5a1d359da67e3ce1ccc41bb4ec54413c1505a87283693cebf2227b2",
@@ -1064,6 +1082,11 @@ fn the_committed_walkers_and_their_matrices_belong_together() {
             false,
         ),
         (
+            include_str!("../../docs/transfer/runs/walker-2026-12-23.json"),
+            include_str!("../../docs/transfer/runs/walker-2026-12-23-transfer.json"),
+            false,
+        ),
+        (
             include_str!("../examples/walker-paper.json"),
             include_str!("../examples/walker-paper-transfer.json"),
             false,
@@ -1118,8 +1141,10 @@ fn the_matrices_before_rapiers_friction_fix_are_reproduced_without_it() {
     // docs/transfer/runs; `friction_in_bias_pass = false` gives their figures again.
     for (genome, matrix) in [
         (
-            include_str!("../examples/walker.json"),
-            include_str!("../../docs/transfer/runs/walker-no-bias-friction-transfer.json"),
+            include_str!("../../docs/transfer/runs/walker-2026-12-23.json"),
+            include_str!(
+                "../../docs/transfer/runs/walker-2026-12-23-no-bias-friction-transfer.json"
+            ),
         ),
         (
             include_str!("../examples/walker-feedback.json"),
