@@ -22,11 +22,18 @@ fn weight() -> f32 {
 
 /// The standing robot (servos holding q = 0) after `seconds`.
 fn standing(engine: EngineKind, seconds: f32) -> Box<dyn Engine> {
+    standing_with(
+        SimConfig {
+            engine,
+            ..SimConfig::default()
+        },
+        seconds,
+    )
+}
+
+/// The standing robot of `cfg` after `seconds`.
+fn standing_with(cfg: SimConfig, seconds: f32) -> Box<dyn Engine> {
     let model = RobotModel::bioloid();
-    let cfg = SimConfig {
-        engine,
-        ..SimConfig::default()
-    };
     let params = vec![Ax12Params::datasheet(12.0, 1f32.to_radians()); model.servos().len()];
     let mut w = build_engine(model, &cfg, &params, 0.001, false).unwrap();
     let n = (seconds / w.dt_s()).round() as usize;
@@ -66,6 +73,28 @@ fn a_standing_robot_is_carried_by_its_two_feet_with_its_weight() {
             );
         }
         assert_eq!(w.floor_contacts(), sorted_feet, "{engine}");
+    }
+}
+
+/// Rapier's floor loads are the contacts' impulses over the whole step, also when the
+/// step is solved in several substeps (`SimConfig::substeps`), not the last substep's.
+#[test]
+fn rapiers_floor_loads_carry_the_weight_at_any_substep_count() {
+    for substeps in [2, 3] {
+        let w = standing_with(
+            SimConfig {
+                engine: EngineKind::Rapier,
+                substeps,
+                ..SimConfig::default()
+            },
+            2.0,
+        );
+        let total: f32 = w.floor_loads().iter().map(|(_, f)| f).sum();
+        assert!(
+            (total / weight() - 1.0).abs() < 0.02,
+            "{substeps} substeps: the feet carry {total:.2} N of a {:.2} N robot",
+            weight()
+        );
     }
 }
 
