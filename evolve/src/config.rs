@@ -272,6 +272,16 @@ pub struct FitnessConfig {
     /// "120 s without a fall at ≥ v". Noise-free generations are not capped: they find
     /// the gait.
     pub speed_cap_mps: f64,
+    /// Feet that walk on the floor, not by twisting on it: every episode's fitness
+    /// (noise-free ones too, and the final choice's) is charged this many metres per
+    /// radian of load-weighted foot twist ([`sim_harness::Metrics::foot_twist_rad`]: each
+    /// foot's change of yaw per physics step times the share of the robot's weight it
+    /// carries), relative to the distance: a positive `f` becomes `f / (1 + c · twist / f)`
+    /// ([`crate::walk::twisted`]), about `f − c · twist` for a gait that walks more than
+    /// it twists. A gait that turns its loaded feet back and forth by tenths of a radian a
+    /// step walks on the floor's torsional friction, which neither engine models alike
+    /// and no real floor guarantees (`docs/experiments.md`, 2026-12-24). 0: off.
+    pub twist_cost_m_per_rad: f64,
     /// Steering (a closed-loop search): every noisy episode of the search and the final
     /// choice steps its heading setpoint by ± this many degrees (the sign from the
     /// episode's seed) at a third of its length, ends at a fall only, and scores its
@@ -552,6 +562,7 @@ impl Default for FitnessConfig {
             fall_weight: 0.0,
             push_scale: 1.5,
             speed_cap_mps: 0.0,
+            twist_cost_m_per_rad: 0.0,
             heading_step_deg: 0.0,
             heading_step_at_s: 0.0,
             heading_hold_deg: 0.0,
@@ -777,6 +788,12 @@ impl Config {
         check_f64(
             "fitness.speed_cap_mps",
             self.fitness.speed_cap_mps,
+            0.0,
+            10.0,
+        )?;
+        check_f64(
+            "fitness.twist_cost_m_per_rad",
+            self.fitness.twist_cost_m_per_rad,
             0.0,
             10.0,
         )?;
@@ -1106,6 +1123,8 @@ push_scale = 1.5             # the pushes' force in the search's and the final c
                              # episodes, times the noise level's (the validation's stay as set)
 speed_cap_mps = 0.0          # noisy generations: an episode's fitness is at most this speed x
                              # the seconds it lasted, so beyond it only lasting longer pays (0: off)
+twist_cost_m_per_rad = 0.0   # feet that walk, not twist: a positive fitness f becomes
+                             # f / (1 + c * twist / f), twist the load-weighted foot yaw, rad (0: off)
 heading_step_deg = 0.0       # steering (needs search.feedback): noisy episodes step the heading
                              # setpoint by +-this at a third, end at a fall only and score the
                              # progress along the setpoint (0: off)

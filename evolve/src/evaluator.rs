@@ -20,6 +20,9 @@ pub enum Problem {
         push_scale: f64,
         /// The steering episodes (`fitness.heading_*`).
         steering: crate::walk::Steering,
+        /// Metres of fitness per radian of load-weighted foot twist
+        /// (`fitness.twist_cost_m_per_rad`).
+        twist_cost: f64,
     },
     /// −Σx².
     Sphere,
@@ -36,6 +39,7 @@ impl Problem {
                 robot: c.robot(),
                 push_scale: c.fitness.push_scale,
                 steering: c.steering(),
+                twist_cost: c.fitness.twist_cost_m_per_rad,
             },
             ProblemKind::Sphere => Problem::Sphere,
             ProblemKind::Rosenbrock => Problem::Rosenbrock,
@@ -51,8 +55,16 @@ impl Problem {
                 robot,
                 push_scale,
                 steering,
+                twist_cost,
             } => {
-                return crate::walk::steered_episode(job, *noise, *robot, *push_scale, steering);
+                return crate::walk::steered_episode(
+                    job,
+                    *noise,
+                    *robot,
+                    *push_scale,
+                    steering,
+                    *twist_cost,
+                );
             }
             Problem::Sphere => -x.iter().map(|v| v * v).sum::<f64>(),
             Problem::Rosenbrock => -rosenbrock(&x),

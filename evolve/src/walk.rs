@@ -54,7 +54,7 @@ pub fn episode(
     robot: Robot,
     push_scale: f64,
 ) -> Result<Outcome, EvalError> {
-    steered_episode(job, noise, robot, push_scale, &Steering::NONE)
+    steered_episode(job, noise, robot, push_scale, &Steering::NONE, 0.0)
 }
 
 /// The steering episodes of a closed-loop search (`fitness.heading_*`).
@@ -109,12 +109,15 @@ pub fn heading_step(job: &Job, steering: &Steering) -> Option<(f64, f32)> {
 /// the straight walk), or with `hold_deg`, at a heading that far off the setpoint from
 /// `hold_after_s` after the step on; it scores its progress along the setpoint
 /// ([`sim_harness::Metrics::progress_m`]); its heading is reported against the setpoint.
+/// Its fitness is then charged `twist_cost` metres per radian of load-weighted foot twist,
+/// relative to the distance ([`twisted`]; `fitness.twist_cost_m_per_rad`, 0: as it is).
 pub fn steered_episode(
     job: &Job,
     noise: NoiseLevel,
     robot: Robot,
     push_scale: f64,
     steering: &Steering,
+    twist_cost: f64,
 ) -> Result<Outcome, EvalError> {
     let genome = match genome_of(&job.genes) {
         Some(g) => g,
@@ -148,7 +151,23 @@ pub fn steered_episode(
         let off = m.heading_rad - f64::from(deg).to_radians();
         o.heading_rad = off.sin().atan2(off.cos());
     }
+    o.fitness = twisted(o.fitness, m.foot_twist_rad, twist_cost);
     Ok(o)
+}
+
+/// The fitness `f` of an episode whose loaded feet twisted by `twist_rad` in all
+/// ([`sim_harness::Metrics::foot_twist_rad`]), at `cost` metres per radian, taken relative
+/// to the distance: a positive `f` becomes `f / (1 + cost · twist / f)`, which is
+/// `f − cost · twist` while the twist's cost is small against `f`, and tends to 0, never
+/// below standing still, for a shuffle that twists more than it walks (a plain
+/// difference scored every first gait of a search below standing, and the search found
+/// none: `docs/experiments.md`, 2026-12-24, "feet that walk"). A negative fitness is left
+/// as it is, so that twisting never improves it; with a cost of 0 it is `f` bit for bit.
+pub fn twisted(f: f64, twist_rad: f64, cost: f64) -> f64 {
+    if f <= 0.0 || cost == 0.0 {
+        return f;
+    }
+    f / (1.0 + cost * twist_rad / f)
 }
 
 /// What evolve keeps of an episode's metrics. It fell if sim-harness aborted it for a
@@ -268,6 +287,46 @@ pub(crate) mod tests {
         let o = episode(&job, NoiseLevel::Paper, Robot::default(), 1.0).unwrap();
         assert_eq!(o.fitness, m.fitness);
         assert_eq!(o.heading_rad, m.heading_rad);
+    }
+
+    #[test]
+    fn the_twist_cost_takes_metres_per_radian_of_the_episodes_own_foot_twist() {
+        let (genome, job) = walker_job(3.0);
+        let job = Job { quiet: true, ..job };
+        let m = run_episode(
+            &genome,
+            &episode_config(NoiseLevel::None, Robot::default(), 3.0),
+            7,
+        )
+        .unwrap();
+        // The paper's walker turns its loaded feet on the floor as it walks.
+        assert!(m.foot_twist_rad > 0.1, "{}", m.foot_twist_rad);
+        let run = |cost: f64| {
+            steered_episode(
+                &job,
+                NoiseLevel::Paper,
+                Robot::default(),
+                1.0,
+                &Steering::NONE,
+                cost,
+            )
+            .unwrap()
+        };
+        assert_eq!(run(0.0).fitness, m.fitness);
+        assert!(m.fitness > 0.0, "{}", m.fitness);
+        let o = run(0.2);
+        assert_eq!(
+            o.fitness,
+            m.fitness / (1.0 + 0.2 * m.foot_twist_rad / m.fitness)
+        );
+        assert!(o.fitness > 0.0 && o.fitness < m.fitness, "{o:?}");
+        assert_eq!(o.distance_m, m.distance_m);
+        // Small against the fitness: the plain difference; large: towards 0, not below.
+        assert!((twisted(5.0, 1.0, 0.01) - 4.99).abs() < 1e-4);
+        assert!((0.0..0.011).contains(&twisted(0.1, 100.0, 0.1)));
+        assert_eq!(twisted(-0.3, 3.0, 0.2), -0.3);
+        assert_eq!(twisted(f64::NEG_INFINITY, 3.0, 0.2), f64::NEG_INFINITY);
+        assert_eq!(twisted(1.5, 3.0, 0.0), 1.5);
     }
 
     #[test]
@@ -520,11 +579,12 @@ pub(crate) mod tests {
             Robot::default(),
             1.0,
             &Steering::NONE,
+            0.0,
         )
         .unwrap();
         assert_eq!(plain, same);
         let steered =
-            steered_episode(&job, NoiseLevel::Paper, Robot::default(), 1.0, &step30).unwrap();
+            steered_episode(&job, NoiseLevel::Paper, Robot::default(), 1.0, &step30, 0.0).unwrap();
         let (_, deg) = heading_step(&job, &step30).unwrap();
         assert_eq!(steered.distance_m, plain.distance_m);
         assert!(
@@ -540,7 +600,8 @@ pub(crate) mod tests {
             hold_after_s: 1.0,
             ..step30
         };
-        let h = steered_episode(&job, NoiseLevel::Paper, Robot::default(), 1.0, &held).unwrap();
+        let h =
+            steered_episode(&job, NoiseLevel::Paper, Robot::default(), 1.0, &held, 0.0).unwrap();
         assert!(!h.fell && (h.survived_s - 3.0).abs() < 0.05, "{h:?}");
         assert!(h.fitness < steered.fitness, "{h:?} {steered:?}");
         let _ = genome;

@@ -602,6 +602,14 @@ fn bad_configs_are_refused_with_the_key_named() {
         ("[fitness]\nspeed_cap_mps = nan\n", "fitness.speed_cap_mps"),
         ("[fitness]\nspeed_cap_mps = -0.1\n", "fitness.speed_cap_mps"),
         (
+            "[fitness]\ntwist_cost_m_per_rad = nan\n",
+            "fitness.twist_cost_m_per_rad",
+        ),
+        (
+            "[fitness]\ntwist_cost_m_per_rad = -1\n",
+            "fitness.twist_cost_m_per_rad",
+        ),
+        (
             "[fitness]\nheading_hold_deg = 10.0\n",
             "fitness.heading_step_deg",
         ),
@@ -649,10 +657,17 @@ fn default_config_is_printed_and_parses() {
 fn the_committed_walkers_came_from_the_default_configuration_of_their_day() {
     // README: examples/walker.json is what the default run makes; walker.toml is that run
     // directory's config.toml, byte for byte: every section and key is there, so a key
-    // added to the defaults later makes this fail until the walker is evolved again.
+    // added to the defaults later makes this fail until the walker is evolved again, or
+    // until the key is named here as one the record was written without.
+    // `fitness.twist_cost_m_per_rad` (added 2026-12-24, after the run) is 0 by default,
+    // which is the fitness as it was bit for bit (`walk::twisted`).
+    let without_twist_cost = |text: String| {
+        assert_eq!(Config::default().fitness.twist_cost_m_per_rad, 0.0);
+        text.replacen("twist_cost_m_per_rad = 0.0\n", "", 1)
+    };
     assert_eq!(
         include_str!("../examples/walker.toml"),
-        Config::default().to_toml()
+        without_twist_cost(Config::default().to_toml())
     );
     let g = controller::Genome::from_json(include_str!("../examples/walker.json")).unwrap();
     assert_eq!(g.layout_id(), controller::BIOLOID_19.fingerprint());
@@ -661,7 +676,7 @@ fn the_committed_walkers_came_from_the_default_configuration_of_their_day() {
     // old walker's 400 noise-free generations row for row, docs/experiments.md), so those
     // records stay as their runs wrote them and the table is left out for them.
     let without_probes = |c: &Config| {
-        let text = c.to_toml();
+        let text = without_twist_cost(c.to_toml());
         let start = text.find("[probe]\n").unwrap();
         let end = start + text[start..].find("\n\n").unwrap() + 2;
         format!("{}{}", &text[..start], &text[end..])
