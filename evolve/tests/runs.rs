@@ -1112,6 +1112,11 @@ fn the_committed_walkers_and_their_matrices_belong_together() {
             true,
         ),
         (
+            include_str!("../../docs/transfer/runs/walker-feedback-2026-12-22.json"),
+            include_str!("../../docs/transfer/runs/walker-feedback-2026-12-22-transfer.json"),
+            true,
+        ),
+        (
             include_str!("../examples/fast-walker-5.json"),
             include_str!("../examples/fast-walker-5-transfer.json"),
             false,
@@ -1162,7 +1167,7 @@ fn the_matrices_before_rapiers_friction_fix_are_reproduced_without_it() {
             ),
         ),
         (
-            include_str!("../examples/walker-feedback.json"),
+            include_str!("../../docs/transfer/runs/walker-feedback-2026-12-22.json"),
             include_str!("../../docs/transfer/runs/walker-feedback-no-bias-friction-transfer.json"),
         ),
     ] {
