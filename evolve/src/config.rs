@@ -1316,10 +1316,15 @@ mod tests {
         assert_ne!(paper, Config::default());
         assert_eq!(paper.fitness.quiet_generations, 0);
         assert_eq!(paper.validate.transfer_seeds, 0);
+        // The transfer example is the default run with randomised robots, nothing else.
         let t = Config::from_toml(include_str!("../examples/transfer.toml")).unwrap();
         assert!(!t.randomize.is_empty());
-        assert_eq!(t.validate.transfer_seeds, 10);
-        assert_eq!(t.randomize.backlash_deg, Some([0.5, 2.5]));
+        assert_eq!(t.randomize.backlash_deg, Some([0.5, 3.5]));
+        let nominal = Config {
+            randomize: Default::default(),
+            ..t.clone()
+        };
+        assert_eq!(nominal, Config::default());
     }
 
     /// Every committed configuration (the examples and the run records under
