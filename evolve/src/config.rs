@@ -1322,7 +1322,7 @@ mod tests {
         assert_eq!(t.randomize.backlash_deg, Some([0.5, 3.5]));
         let nominal = Config {
             randomize: Default::default(),
-            ..t.clone()
+            ..t
         };
         assert_eq!(nominal, Config::default());
     }
